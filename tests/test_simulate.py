@@ -1,0 +1,99 @@
+"""The simulator against an independent scipy DOP853 reference (tests/reference.py)."""
+
+import jax
+import numpy as np
+import pytest
+import reference as ref
+
+import wobblejax as wj
+
+SHOES = {"hard": (wj.Shoe.hard, ref.HARD), "soft": (wj.Shoe.soft, ref.SOFT)}
+
+
+def _random_case(seed):
+    rng = np.random.default_rng(seed)
+    body = {k: v * rng.uniform(0.7, 1.3) for k, v in ref.TABLE1.items()}
+    shoe = dict(ref.HARD if seed % 2 else ref.SOFT)
+    shoe.update(a=shoe["a"] * rng.uniform(0.6, 1.5), b=rng.uniform(1.2, 1.7), c=shoe["c"] * rng.uniform(0.6, 1.5),
+                d=rng.uniform(0.6, 0.9), e=rng.uniform(0.9, 1.2))  # fmt: skip
+    return body, shoe, rng.uniform(0.3, 1.0)
+
+
+@pytest.mark.parametrize("name", SHOES)
+def test_trace_matches_reference(name):
+    make, ref_shoe = SHOES[name]
+    run = wj.simulate(wj.Body(), make())
+    ts, grf, states, *_ = ref.solve(shoe=ref_shoe)
+    np.testing.assert_allclose(run.ts, ts, atol=1e-15)
+    np.testing.assert_allclose(run.grf, grf, rtol=0, atol=1e-4 * grf.max())
+    np.testing.assert_allclose(run.states[:, :4], states[:, :4], rtol=0, atol=2e-8)  # m (20 nm)
+    assert run.grf.shape == (2501,) and run.states.shape == (2501, 8)
+    assert int(run.status) == 0
+
+
+def _assert_metrics_close(m, expected):
+    for peak, time in (("impact_peak", "impact_time"), ("active_peak", "active_time")):
+        assert float(getattr(m, peak)) == pytest.approx(expected[peak], rel=1e-5), peak
+        assert abs(float(getattr(m, time)) - expected[time]) < 10e-6, time
+    np.testing.assert_allclose(m.loading_rate, expected["impact_peak"] / expected["impact_time"], rtol=2e-5)
+
+
+@pytest.mark.parametrize("name", SHOES)
+def test_metrics_match_reference_at_defaults(name):
+    make, ref_shoe = SHOES[name]
+    m = wj.metrics(wj.simulate(wj.Body(), make()))
+    _assert_metrics_close(m, ref.metrics(shoe=ref_shoe))
+    assert bool(m.has_impact_peak) and bool(m.has_active_peak)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_metrics_match_reference_at_random_parameters(seed):
+    body, shoe, v0 = _random_case(seed)
+    expected = ref.metrics(body=body, shoe=shoe, v0=v0)
+    m = wj.metrics(wj.simulate(wj.Body(**body), wj.Shoe(**shoe), v0=v0))
+    assert "impact_peak" in expected, "the draw should have an impact peak"
+    _assert_metrics_close(m, expected)
+
+
+def test_peaks_do_not_depend_on_save_step():
+    fine = wj.metrics(wj.simulate(wj.Body(), wj.Shoe.hard(), save_dt=1e-4))
+    coarse = wj.metrics(wj.simulate(wj.Body(), wj.Shoe.hard(), save_dt=5e-4))
+    assert float(coarse.impact_peak) == pytest.approx(float(fine.impact_peak), rel=1e-5)
+    assert abs(float(coarse.impact_time) - float(fine.impact_time)) < 5e-6
+
+
+def test_max_loading_rate_against_reference_slope():
+    ts, grf, *_ = ref.solve(shoe=ref.HARD, dt=1e-6, t1=0.02)
+    peak = grf[: np.argmax(grf) + 1]
+    slope = np.gradient(peak, ts[: len(peak)])
+    band = (peak >= 0.2 * peak.max()) & (peak <= 0.8 * peak.max())
+    m = wj.metrics(wj.simulate(wj.Body(), wj.Shoe.hard()))
+    assert float(m.max_loading_rate) == pytest.approx(slope[band].max(), rel=1e-4)
+
+
+def test_user_initial_state():
+    y0 = np.array([0.0, 0.0, 0.001, 0.002, 0.5, 0.6, 0.7, 0.8])
+    run = wj.simulate(wj.Body(), wj.Shoe.hard(), y0=y0)
+    ts, grf, *_ = ref.solve(y0=y0)
+    np.testing.assert_allclose(run.grf, grf, rtol=0, atol=1e-4 * grf.max())
+
+
+def test_jit_vmap_grad():
+    body, shoe = wj.Body(), wj.Shoe.hard()
+    v0s = np.array([0.4, 0.6, 0.8])
+    batched = jax.vmap(lambda v: wj.metrics(wj.simulate(body, shoe, v0=v)).impact_peak)(v0s)
+    single = [float(wj.metrics(wj.simulate(body, shoe, v0=v)).impact_peak) for v in v0s]
+    np.testing.assert_allclose(batched, single, rtol=1e-12)
+    assert np.all(np.diff(batched) > 0)
+    g = jax.grad(lambda v: wj.metrics(wj.simulate(body, shoe, v0=v)).impact_peak)(0.6)
+    fd = (single[2] - single[0]) / 0.4
+    assert np.isfinite(g) and g > 0 and g == pytest.approx(fd, rel=0.1)
+
+
+def test_missing_features_are_nan_with_flags():
+    # No damping in the contact and a very soft heel: the GRF rises without a peak in 50 ms.
+    run = wj.simulate(wj.Body(), wj.Shoe(a=2e4, b=1.0, c=0.0, d=1.0, e=1.0), t1=0.25)
+    m = wj.metrics(run)
+    assert not bool(m.has_impact_peak)
+    assert np.isnan(float(m.impact_peak)) and np.isnan(float(m.loading_rate))
+    assert not bool(m.took_off) and np.isnan(float(m.contact_time))

@@ -1,0 +1,111 @@
+"""Helpers shared by the subcommands: model options, --set parsing, JSON, atomic writes."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+from .._params import Body, Shoe
+
+
+class UserError(Exception):
+    """A problem with the user's input: printed as one line, exit status 2."""
+
+
+def add_model_arguments(parser: argparse.ArgumentParser, *, v0: bool = True, t1: bool = True) -> None:
+    """--shoe, --set, and optionally --v0 and --t1."""
+    parser.add_argument("--shoe", choices=("soft", "hard"), default="hard", help="Table 2 shoe (default: hard)")
+    parser.add_argument(
+        "--set",
+        metavar="NAME=VALUE",
+        action="append",
+        default=[],
+        help="change one Body (m1..c4) or Shoe (a..e) field, SI units; repeatable",
+    )
+    if v0:
+        parser.add_argument("--v0", type=finite_float("--v0"), default=0.6, help="touchdown velocity, m/s (0.6)")
+    if t1:
+        parser.add_argument("--t1", type=finite_float("--t1"), default=0.25, help="simulated time, s (0.25)")
+
+
+def finite_float(option: str):
+    """An argparse type: a finite float, with an error naming the option."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{option} needs a number, got {text!r}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{option} must be finite, got {text!r}")
+        return value
+
+    return parse
+
+
+def parse_assignments(items: list[str]) -> dict[str, float]:
+    """Parse ``NAME=VALUE`` strings into a dict, rejecting malformed ones."""
+    out = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise UserError(f"--set expects NAME=VALUE, got {item!r}")
+        try:
+            out[name] = float(text)
+        except ValueError:
+            raise UserError(f"--set {name}: cannot parse value {text!r} as a number") from None
+    return out
+
+
+def model_from_args(args) -> tuple[Body, Shoe]:
+    """The Body and Shoe that --shoe and --set describe."""
+    changes = parse_assignments(args.set)
+    unknown = [n for n in changes if n not in Body.FIELDS + Shoe.FIELDS]
+    if unknown:
+        known = ", ".join(Body.FIELDS + Shoe.FIELDS)
+        raise UserError(f"--set: unknown parameter {unknown[0]!r} (known: {known})")
+    base = Shoe.soft() if args.shoe == "soft" else Shoe.hard()
+    shoe_values = {n: getattr(base, n) for n in Shoe.FIELDS}
+    shoe_values.update({n: v for n, v in changes.items() if n in Shoe.FIELDS})
+    body = Body(**{n: v for n, v in changes.items() if n in Body.FIELDS})
+    return body, Shoe(**shoe_values)
+
+
+def json_safe(value):
+    """NaN and infinities as null, numpy scalars as Python numbers, recursively."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if hasattr(value, "item") and getattr(value, "ndim", 1) == 0:
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def print_json(obj) -> None:
+    print(json.dumps(json_safe(obj), indent=2, allow_nan=False))
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike):
+    """Yield a temporary path beside ``path``; move it into place only if the block succeeds."""
+    target = Path(path)
+    if target.parent and not target.parent.exists():
+        raise UserError(f"cannot write {target}: directory {target.parent} does not exist")
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=target.suffix)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise

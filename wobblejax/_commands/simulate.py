@@ -1,0 +1,66 @@
+"""``wobblejax simulate``: one run, its metrics, optionally its trace and a plot."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+
+from .._metrics import METRIC_KEYS, metrics
+from .._model import STATE_NAMES
+from .._simulate import simulate
+from ._common import add_model_arguments, atomic_path, model_from_args, print_json
+
+NAME = "simulate"
+HELP = "simulate one heel strike and print its impact and active peaks"
+
+
+def add_arguments(parser) -> None:
+    add_model_arguments(parser)
+    parser.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    parser.add_argument("--csv", metavar="PATH", help="write the trace: time_s, grf_N, x1_m..x4_m, v1_m_s..v4_m_s")
+    parser.add_argument("--plot", metavar="PNG", help="write a plot of the GRF")
+
+
+def write_trace(run, path) -> None:
+    states = np.asarray(run.states)
+    header = ["time_s", "grf_N"] + [f"{n}_m" for n in STATE_NAMES[:4]] + [f"{n}_m_s" for n in STATE_NAMES[4:]]
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        for t, f, row in zip(np.asarray(run.ts), np.asarray(run.grf), states):
+            writer.writerow([f"{t:.6f}", f"{f:.6f}"] + [f"{v:.9e}" for v in row])
+
+
+def run(args) -> int:
+    body, shoe = model_from_args(args)
+    result = simulate(body, shoe, v0=args.v0, t1=args.t1)
+    m = metrics(result)
+    values = m.to_dict()
+    if args.csv:
+        write_trace(result, args.csv)
+    if args.plot:
+        from .._plot import add_peak_legend_note, plot_grf
+
+        fig = plot_grf([result], [f"{args.shoe} shoe, v0 = {args.v0:g} m/s"], title="Simulated vertical GRF")
+        add_peak_legend_note(fig.axes[0])
+        with atomic_path(args.plot) as tmp:
+            fig.savefig(tmp, dpi=130, format="png")
+    if args.json:
+        print_json({key: values[key] for key in METRIC_KEYS.values()})
+    else:
+        rows = [
+            ("impact peak", values["impact_peak_N"], "N"),
+            ("impact time", values["impact_time_s"] * 1e3, "ms"),
+            ("active peak", values["active_peak_N"], "N"),
+            ("active time", values["active_time_s"] * 1e3, "ms"),
+            ("loading rate (average)", values["loading_rate_N_per_s"] / 1e3, "kN/s"),
+            ("loading rate (max, 20-80%)", values["max_loading_rate_N_per_s"] / 1e3, "kN/s"),
+            ("contact time", values["contact_time_s"] * 1e3, "ms"),
+        ]
+        for label, value, unit in rows:
+            shown = "n/a" if np.isnan(value) else f"{value:10.2f} {unit}"
+            print(f"{label:28s} {shown}")
+        if not values["took_off"]:
+            print(f"(no take-off within t1 = {args.t1:g} s: the GRF does not return to zero)")
+    return 0

@@ -1,0 +1,164 @@
+"""Model parameters: the body (Table 1) and the shoe-ground contact (Table 2) of Liu & Nigg (2000)."""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+GRAVITY = 9.81  # m/s^2, "g is the gravity constant" (section 2)
+
+#: Sane range for the contact-law exponents b, d, e (dimensionless).
+EXPONENT_RANGE = (0.0, 4.0)
+
+
+def _as_float(name: str, value) -> jax.Array:
+    try:
+        return jnp.asarray(value, dtype=jnp.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+
+
+def _concrete(value) -> np.ndarray | None:
+    """The value as numpy if it is known now (not a tracer under jit/vmap/grad), else None."""
+    if isinstance(value, jax.core.Tracer):
+        return None
+    return np.asarray(value)
+
+
+def _check(name: str, value, unit: str, *, low: float, low_open: bool, high: float = math.inf):
+    """Raise a one-line ValueError if a concrete value is non-finite or outside (low, high]."""
+    arr = _concrete(value)
+    if arr is None:
+        return
+    bad = ~np.isfinite(arr) | (arr <= low if low_open else arr < low) | (arr > high)
+    if np.any(bad):
+        shown = arr[bad].flat[0] if arr.ndim else arr.item()
+        rel = ">" if low_open else ">="
+        rng = f"{rel} {low:g}" + ("" if math.isinf(high) else f" and <= {high:g}")
+        unit = f" {unit}" if unit else ""
+        raise ValueError(f"{name} must be finite and {rng}{unit}, got {shown!r}")
+
+
+class Body(eqx.Module):
+    """The four-mass body of Fig. 1, Table 1 by default.
+
+    Masses in kg, springs in N/m, dampers in N s/m. Table 1 prints K5's unit as kg/s; it is a spring
+    (18 kN/m), read as such here. ``Body(m1=8.15)`` changes one value. Fields are float64 scalars (or
+    arrays with a leading batch axis, for batches).
+    """
+
+    m1: jax.Array  # lower-body rigid mass (kg)
+    m2: jax.Array  # lower-body wobbling mass (kg)
+    m3: jax.Array  # upper-body rigid mass (kg)
+    m4: jax.Array  # upper-body wobbling mass (kg)
+    k1: jax.Array  # leg spring m1-m3, compressive (N/m)
+    k2: jax.Array  # m1-m2 spring (N/m)
+    k3: jax.Array  # m2-m3 spring (N/m)
+    k4: jax.Array  # m3-m4 spring, lower end (N/m)
+    k5: jax.Array  # m3-m4 spring, upper end (N/m)
+    c1: jax.Array  # leg damper m1-m3 (N s/m)
+    c2: jax.Array  # m1-m2 damper (N s/m)
+    c4: jax.Array  # m3-m4 damper (N s/m)
+
+    MASSES: ClassVar[tuple[str, ...]] = ("m1", "m2", "m3", "m4")
+    SPRINGS: ClassVar[tuple[str, ...]] = ("k1", "k2", "k3", "k4", "k5")
+    DAMPERS: ClassVar[tuple[str, ...]] = ("c1", "c2", "c4")
+    FIELDS: ClassVar[tuple[str, ...]] = MASSES + SPRINGS + DAMPERS
+    UNITS: ClassVar[dict[str, str]] = {
+        **{n: "kg" for n in MASSES},
+        **{n: "N/m" for n in SPRINGS},
+        **{n: "N s/m" for n in DAMPERS},
+    }
+
+    def __init__(
+        self,
+        m1=6.15, m2=6.0, m3=12.58, m4=50.34,
+        k1=6e3, k2=6e3, k3=10e3, k4=10e3, k5=18e3,
+        c1=300.0, c2=650.0, c4=1900.0,
+    ):  # fmt: skip
+        values = dict(m1=m1, m2=m2, m3=m3, m4=m4, k1=k1, k2=k2, k3=k3, k4=k4, k5=k5, c1=c1, c2=c2, c4=c4)
+        for name, value in values.items():
+            setattr(self, name, _as_float(name, value))
+
+    def __check_init__(self):
+        for name in self.MASSES:
+            _check(name, getattr(self, name), "kg", low=0.0, low_open=True)
+        for name in self.SPRINGS + self.DAMPERS:
+            _check(name, getattr(self, name), self.UNITS[name], low=0.0, low_open=False)
+
+    @property
+    def total_mass(self) -> jax.Array:
+        """m1 + m2 + m3 + m4 (kg); 75.07 kg for Table 1."""
+        return self.m1 + self.m2 + self.m3 + self.m4
+
+    def invalid(self) -> jax.Array:
+        """True where any field is outside its physical range (for use inside jit/vmap)."""
+        masses = jnp.stack([getattr(self, n) for n in self.MASSES])
+        others = jnp.stack([getattr(self, n) for n in self.SPRINGS + self.DAMPERS])
+        return jnp.any(~jnp.isfinite(masses) | (masses <= 0), axis=0) | jnp.any(
+            ~jnp.isfinite(others) | (others < 0), axis=0
+        )
+
+
+class Shoe(eqx.Module):
+    """Shoe-ground contact parameters of section 2: ``F = A_c [a x^b + c x^d v^e]``.
+
+    ``a`` in N/m^b, ``c`` in N s^e/m^(d+e); ``b, d, e`` are dimensionless exponents in
+    (0, 4] (``d`` may be 0). ``Shoe.soft()`` and ``Shoe.hard()`` are Table 2.
+    """
+
+    a: jax.Array
+    b: jax.Array
+    c: jax.Array
+    d: jax.Array
+    e: jax.Array
+
+    FIELDS: ClassVar[tuple[str, ...]] = ("a", "b", "c", "d", "e")
+    UNITS: ClassVar[dict[str, str]] = {"a": "N/m^b", "b": "", "c": "N s^e/m^(d+e)", "d": "", "e": ""}
+
+    def __init__(self, a, b, c, d, e):
+        for name, value in dict(a=a, b=b, c=c, d=d, e=e).items():
+            setattr(self, name, _as_float(name, value))
+
+    def __check_init__(self):
+        _check("a", self.a, "N/m^b", low=0.0, low_open=False)
+        _check("c", self.c, "N s^e/m^(d+e)", low=0.0, low_open=False)
+        lo, hi = EXPONENT_RANGE
+        _check("b", self.b, "", low=lo, low_open=True, high=hi)
+        _check("d", self.d, "", low=lo, low_open=False, high=hi)
+        _check("e", self.e, "", low=lo, low_open=True, high=hi)
+
+    @classmethod
+    def soft(cls) -> Shoe:
+        """Table 2, soft shoe."""
+        return cls(a=1.0e6, b=1.56, c=2.0e4, d=0.73, e=1.0)
+
+    @classmethod
+    def hard(cls) -> Shoe:
+        """Table 2, hard shoe."""
+        return cls(a=1.0e6, b=1.38, c=2.0e4, d=0.75, e=1.0)
+
+    def invalid(self) -> jax.Array:
+        """True where any field is outside its range (for use inside jit/vmap)."""
+        lo, hi = EXPONENT_RANGE
+        coef = jnp.stack([self.a, self.c])
+        bad = jnp.any(~jnp.isfinite(coef) | (coef < 0), axis=0)
+        for x, closed in ((self.b, False), (self.d, True), (self.e, False)):
+            below = (x < lo) if closed else (x <= lo)
+            bad = bad | ~jnp.isfinite(x) | below | (x > hi)
+        return bad
+
+
+def replace(params, **changes):
+    """A copy of a Body or Shoe with some fields changed (validated as a new instance)."""
+    values = {n: getattr(params, n) for n in type(params).FIELDS}
+    unknown = set(changes) - set(values)
+    if unknown:
+        raise ValueError(f"unknown {type(params).__name__} field {sorted(unknown)[0]!r}")
+    values.update(changes)
+    return type(params)(**values)

@@ -1,0 +1,185 @@
+"""The one solve path: the four-mass model integrated with diffrax, returning a Run."""
+
+from __future__ import annotations
+
+import math
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._model import ground_force, touchdown_state, vector_field
+from ._params import Body, Shoe
+
+#: Per-member status codes of a Run (``run.status``); 0 is success.
+STATUS = {0: "ok", 1: "invalid input", 2: "maximum number of solver steps reached", 3: "solver failed"}
+
+DEFAULT_RTOL = 1e-7
+DEFAULT_ATOL = 1e-10
+DEFAULT_SAVE_DT = 1e-4  # s (0.1 ms)
+DEFAULT_MAX_STEPS = 20_000
+
+
+class Run(eqx.Module):
+    """The result of one simulation (or a batch, with a leading axis on every field).
+
+    Attributes:
+        ts: save times (s), shape (n,).
+        states: states at ``ts``, shape (n, 8): x1..x4 (m, downward) then v1..v4 (m/s).
+        grf: vertical ground reaction force at ``ts`` (N), shape (n,).
+        status: 0 if the solve succeeded, else a code of ``wobblejax.STATUS``.
+        num_steps: accepted solver steps.
+        body, shoe, area: the inputs, kept so that metrics can evaluate the vector field.
+    """
+
+    ts: jax.Array
+    states: jax.Array
+    grf: jax.Array
+    status: jax.Array
+    num_steps: jax.Array
+    body: Body
+    shoe: Shoe
+    area: jax.Array
+
+    @property
+    def ok(self) -> jax.Array:
+        return self.status == 0
+
+
+def _save_count(t1, save_dt) -> int:
+    try:
+        t1, save_dt = float(t1), float(save_dt)
+    except TypeError:
+        raise ValueError("t1 and save_dt must be concrete numbers (they set the output shape)") from None
+    if not (math.isfinite(t1) and t1 > 0):
+        raise ValueError(f"t1 must be finite and > 0 s, got {t1!r}")
+    if not (math.isfinite(save_dt) and 0 < save_dt <= t1):
+        raise ValueError(f"save_dt must be finite and in (0, t1] s, got {save_dt!r}")
+    return int(round(t1 / save_dt)) + 1
+
+
+def _check_scalar(name, value, unit, *, positive=False):
+    if isinstance(value, jax.core.Tracer):
+        return
+    arr = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(arr)) or (positive and np.any(arr <= 0)):
+        want = "finite and > 0" if positive else "finite"
+        raise ValueError(f"{name} must be {want} {unit}, got {arr.flat[0] if arr.ndim else arr.item()!r}")
+
+
+@eqx.filter_jit
+def _solve(body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int, throw: bool, adjoint):
+    invalid = body.invalid() | shoe.invalid() | ~jnp.all(jnp.isfinite(y0)) | ~(area > 0) | ~jnp.isfinite(area)
+    if throw:
+        y0 = eqx.error_if(y0, invalid, "invalid input: a parameter, v0 or the initial state is out of range")
+    # Solve invalid members with the defaults so a batch does not spin on NaNs; outputs are masked below.
+    safe_body = jax.tree_util.tree_map(lambda x, d: jnp.where(invalid, d, x), body, Body())
+    safe_shoe = jax.tree_util.tree_map(lambda x, d: jnp.where(invalid, d, x), shoe, Shoe.hard())
+    safe_y0 = jnp.where(invalid, touchdown_state(0.6), y0)
+    safe_area = jnp.where(invalid, 2.0, area)
+    ts = jnp.linspace(0.0, t1, n_save)
+    solution = diffrax.diffeqsolve(
+        diffrax.ODETerm(vector_field),
+        diffrax.Tsit5(),
+        t0=0.0,
+        t1=t1,
+        dt0=None,
+        y0=safe_y0,
+        args=(safe_body, safe_shoe, safe_area),
+        saveat=diffrax.SaveAt(ts=ts),
+        stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
+        max_steps=max_steps,
+        throw=throw,
+        adjoint=adjoint,
+    )
+    result = solution.result
+    status = jnp.where(
+        invalid,
+        1,
+        jnp.where(
+            result == diffrax.RESULTS.successful,
+            0,
+            jnp.where(result == diffrax.RESULTS.max_steps_reached, 2, 3),
+        ),
+    )
+    states = jnp.where(status == 0, solution.ys, jnp.nan)
+    grf = ground_force(states, safe_body, safe_shoe, safe_area)
+    return Run(
+        ts=ts,
+        states=states,
+        grf=grf,
+        status=status,
+        num_steps=solution.stats["num_accepted_steps"],
+        body=body,
+        shoe=shoe,
+        area=jnp.asarray(area),
+    )
+
+
+def simulate(
+    body: Body,
+    shoe: Shoe,
+    *,
+    v0=0.6,
+    t1: float = 0.25,
+    area=2.0,
+    y0=None,
+    save_dt: float = DEFAULT_SAVE_DT,
+    rtol=DEFAULT_RTOL,
+    atol=DEFAULT_ATOL,
+    max_steps: int = DEFAULT_MAX_STEPS,
+    throw: bool = True,
+    adjoint: diffrax.AbstractAdjoint | None = None,
+) -> Run:
+    """Simulate heel-strike running from touchdown (section 2), jit-, vmap- and grad-able.
+
+    Args:
+        body: masses, springs, dampers (Table 1 by default).
+        shoe: contact-law parameters a-e (Table 2).
+        v0: touchdown velocity of all masses (m/s, downward); ignored if ``y0`` is given.
+        t1: simulated duration (s); 0.25 s in the paper. Sets the output shape, so it is static.
+        area: contact-area factor A_c (2 for running, as in the paper).
+        y0: optional initial state (8,): x1..x4 (m, downward), v1..v4 (m/s).
+        save_dt: spacing of the saved samples (s); metrics refine peaks between samples.
+        rtol, atol: tolerances of the adaptive Tsit5 solver (passed as arrays: no recompile).
+        max_steps: solver step limit; reaching it sets ``status = 2`` (or raises if ``throw``).
+        throw: raise on invalid input or solver failure; if False, report it in ``run.status``
+            and NaN-fill the failed member's outputs (for batches, where one failure must not
+            hide the others).
+        adjoint: how gradients flow through the solve. The default,
+            ``diffrax.RecursiveCheckpointAdjoint()``, is reverse mode: right for ``jax.grad`` of a
+            scalar metric. Use ``diffrax.ForwardMode()`` for ``jax.jacfwd`` (many outputs, few inputs).
+
+    Returns:
+        A :class:`Run` with ``ts`` (s), ``states`` and ``grf`` (N).
+    """
+    n_save = _save_count(t1, save_dt)
+    if not isinstance(max_steps, int) or max_steps <= 0:
+        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+    _check_scalar("area", area, "", positive=True)
+    _check_scalar("rtol", rtol, "", positive=True)
+    _check_scalar("atol", atol, "", positive=True)
+    if y0 is None:
+        _check_scalar("v0", v0, "m/s")
+        y0 = touchdown_state(v0)
+    else:
+        y0 = jnp.asarray(y0, dtype=jnp.float64)
+        if y0.shape[-1:] != (8,):
+            raise ValueError(f"y0 must have shape (8,), got {y0.shape}")
+        _check_scalar("y0", y0, "")
+    dtype = jnp.float64
+    return _solve(
+        body,
+        shoe,
+        y0,
+        jnp.asarray(area, dtype),
+        jnp.asarray(t1, dtype),
+        jnp.asarray(rtol, dtype),
+        jnp.asarray(atol, dtype),
+        n_save=n_save,
+        max_steps=max_steps,
+        throw=throw,
+        adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
+    )
