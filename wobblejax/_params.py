@@ -30,6 +30,16 @@ def _concrete(value) -> np.ndarray | None:
     return np.asarray(value)
 
 
+def _repr(params) -> str:
+    parts = []
+    for name in type(params).FIELDS:
+        value = getattr(params, name)
+        arr = _concrete(value)
+        shown = f"{arr.item():.6g}" if arr is not None and arr.ndim == 0 else f"f64{list(np.shape(value))}"
+        parts.append(f"{name}={shown}")
+    return f"{type(params).__name__}({', '.join(parts)})"
+
+
 def _check(name: str, value, unit: str, *, low: float, low_open: bool, high: float = math.inf):
     """Raise a one-line ValueError if a concrete value is non-finite or outside (low, high]."""
     arr = _concrete(value)
@@ -91,10 +101,34 @@ class Body(eqx.Module):
         for name in self.SPRINGS + self.DAMPERS:
             _check(name, getattr(self, name), self.UNITS[name], low=0.0, low_open=False)
 
+    __repr__ = _repr
+
     @property
     def total_mass(self) -> jax.Array:
         """m1 + m2 + m3 + m4 (kg); 75.07 kg for Table 1."""
         return self.m1 + self.m2 + self.m3 + self.m4
+
+    @property
+    def r_lm(self) -> jax.Array:
+        """Lower-body mass ratio m1/m2 (rigid/wobbling, section 2); 1.03 for Table 1."""
+        return self.m1 / self.m2
+
+    @property
+    def r_um(self) -> jax.Array:
+        """Upper-body mass ratio m3/m4 (rigid/wobbling, section 2); 0.25 for Table 1."""
+        return self.m3 / self.m4
+
+    def with_ratios(self, *, r_lm=None, r_um=None) -> Body:
+        """A copy with the lower (m1/m2) and/or upper (m3/m4) mass ratio set, each segment's total
+        mass kept (section 2: "varied while the total mass ... remained the same")."""
+        changes = {}
+        if r_lm is not None:
+            lower = self.m1 + self.m2
+            changes.update(m1=lower * r_lm / (1 + r_lm), m2=lower / (1 + r_lm))
+        if r_um is not None:
+            upper = self.m3 + self.m4
+            changes.update(m3=upper * r_um / (1 + r_um), m4=upper / (1 + r_um))
+        return replace(self, **changes)
 
     def invalid(self) -> jax.Array:
         """True where any field is outside its physical range (for use inside jit/vmap)."""
@@ -132,6 +166,8 @@ class Shoe(eqx.Module):
         _check("b", self.b, "", low=lo, low_open=True, high=hi)
         _check("d", self.d, "", low=lo, low_open=False, high=hi)
         _check("e", self.e, "", low=lo, low_open=True, high=hi)
+
+    __repr__ = _repr
 
     @classmethod
     def soft(cls) -> Shoe:

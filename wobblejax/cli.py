@@ -9,7 +9,7 @@ import sys
 from ._commands._common import UserError
 
 #: Subcommand modules under wobblejax._commands, in the order ``--help`` lists them.
-COMMANDS = ("simulate",)
+COMMANDS = ("simulate", "reproduce")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     enable_compilation_cache()
     try:
         return int(args._run(args) or 0)
-    except (UserError, ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as err:
+    except (UserError, ValueError, OSError) as err:
         print(f"wobblejax {args.command}: error: {err}", file=sys.stderr)
         return 2
     except eqx.EquinoxRuntimeError as err:

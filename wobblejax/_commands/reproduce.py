@@ -1,0 +1,29 @@
+"""``wobblejax reproduce``: rerun every simulation of the paper and write a report."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from .._reproduce import reproduce
+
+NAME = "reproduce"
+HELP = "rerun sections 2 and 3 of Liu & Nigg (2000) and write a markdown report with figures"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--out", default="wobblejax-report", metavar="DIR", help="output folder (wobblejax-report)")
+
+
+def run(args) -> int:
+    start = time.perf_counter()
+
+    def progress(message: str) -> None:
+        print(f"[{time.perf_counter() - start:5.1f} s] {message}", file=sys.stderr, flush=True)
+
+    results = reproduce(args.out, progress)
+    agree = sum(c.agrees for c in results.claims)
+    print(f"wrote {args.out}/report.md: {agree} of {len(results.claims)} published statements met by the model")
+    for c in results.claims:
+        print(f"  {'ok ' if c.agrees else 'DIFF'}  {c.what}: paper {c.paper}, model {c.model}")
+    return 0

@@ -1,0 +1,343 @@
+"""The paper's experiments (sections 2 and 3) rerun, checked against its stated numbers, and reported."""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import shutil
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from ._metrics import Metrics, metrics
+from ._params import GRAVITY, Body, Shoe
+from ._simulate import Run, simulate
+
+T1 = 0.25  # s, "the first 250 ms after touchdown" (section 2)
+V0 = 0.6  # m/s (section 2)
+CONTACT_T1 = 0.6  # s, long enough to see the paper's 380 ms contact time, if the model takes off
+
+#: The one-at-a-time sweeps of section 2 (hard shoe). "m5" in the text is m4 (Fig. 3e caption).
+SWEEPS = {
+    "fig2c": ("v0", "touchdown velocity v0 (m/s)", [0.2, 0.4, 0.6, 0.8, 1.0]),
+    "fig3a": ("m1", "lower rigid mass m1 (kg)", [2.15, 4.15, 6.15, 8.15, 10.15]),
+    "fig3b": ("m2", "lower wobbling mass m2 (kg)", [2.0, 4.0, 6.0, 8.0, 10.0]),
+    "fig3c": ("r_lm", "lower mass ratio r_lm = m1/m2", [0.22, 0.52, 1.03, 2.04, 5.08]),
+    "fig3d": ("m3", "upper rigid mass m3 (kg)", [6.58, 9.58, 12.58, 15.58, 18.58]),
+    "fig3e": ("m4", "upper wobbling mass m4 (kg)", [38.34, 44.34, 50.34, 56.34, 62.34]),
+    "fig3f": ("r_um", "upper mass ratio r_um = m3/m4", [0.12, 0.25, 0.42, 0.64]),
+}
+
+
+@dataclass
+class Family:
+    """Runs of one sweep: parameter name, axis label, values, runs and their metrics."""
+
+    name: str
+    label: str
+    values: list[float]
+    runs: list[Run]
+    metrics: list[Metrics]
+
+    def series(self, metric: str) -> np.ndarray:
+        return np.array([float(getattr(m, metric)) for m in self.metrics])
+
+    def increments(self, metric: str = "impact_peak") -> np.ndarray:
+        """Change of a metric between consecutive sweep values (N)."""
+        return np.diff(self.series(metric))
+
+
+@dataclass
+class Claim:
+    """One statement of the paper beside the model's own figure for it."""
+
+    what: str
+    paper: str
+    model: str
+    agrees: bool
+    note: str = ""
+
+
+@dataclass
+class Results:
+    hard: Run
+    soft: Run
+    long_hard: Run
+    families: dict[str, Family]
+    stiffness: tuple[tuple[float, float, float, float], ...]
+    claims: list[Claim] = field(default_factory=list)
+    elapsed_s: float = 0.0
+
+
+def _member(param: str, value: float) -> tuple[Body, float]:
+    body = Body()
+    if param == "v0":
+        return body, value
+    if param in ("r_lm", "r_um"):
+        return body.with_ratios(**{param: value}), V0
+    from ._params import replace
+
+    return replace(body, **{param: value}), V0
+
+
+def run_family(param: str, label: str, values, shoe: Shoe, *, t1: float = T1) -> Family:
+    runs = []
+    for value in values:
+        body, v0 = _member(param, value)
+        runs.append(simulate(body, shoe, v0=v0, t1=t1))
+    return Family(param, label, list(values), runs, [metrics(r) for r in runs])
+
+
+def loading_stiffness(run: Run) -> tuple[tuple[float, float, float, float], ...]:
+    """Slopes (N/m) of GRF against m3's displacement (Fig. 2b): touchdown to impact peak, and from the
+    following GRF minimum to m3's lowest point. Least-squares lines over each region, returned as
+    (slope N/m, intercept N, x3 from m, x3 to m) per region."""
+    m = metrics(run)
+    ts, f, x3 = np.asarray(run.ts), np.asarray(run.grf), np.asarray(run.states[:, 2])
+    idx = np.arange(len(ts))
+    bottom = int(np.argmax(x3))
+    first = ts <= float(m.impact_time)
+    i_min = int(np.argmin(np.where((ts > float(m.impact_time)) & (idx < bottom), f, np.inf)))
+    second = (idx >= i_min) & (idx <= bottom)
+    return tuple(tuple(np.polyfit(x3[region], f[region], 1)) + (x3[region].min(), x3[region].max())
+                 for region in (first, second))  # fmt: skip
+
+
+def run_experiments(progress: Callable[[str], None] = lambda s: None) -> Results:
+    """Every simulation of sections 2 and 3 (Table 1, Table 2 as printed)."""
+    start = time.perf_counter()
+    hard, soft = Shoe.hard(), Shoe.soft()
+    progress("Fig. 2a: soft and hard shoes")
+    run_hard, run_soft = simulate(Body(), hard, v0=V0, t1=T1), simulate(Body(), soft, v0=V0, t1=T1)
+    progress(f"contact time: hard shoe over {CONTACT_T1:g} s")
+    long_hard = simulate(Body(), hard, v0=V0, t1=CONTACT_T1)
+    families = {}
+    for key, (param, label, values) in SWEEPS.items():
+        progress(f"{key}: {param} in {values}")
+        families[key] = run_family(param, label, values, hard)
+    results = Results(run_hard, run_soft, long_hard, families, loading_stiffness(run_hard))
+    results.claims = check_claims(results)
+    results.elapsed_s = time.perf_counter() - start
+    return results
+
+
+def _range(values: np.ndarray) -> str:
+    lo, hi = float(np.min(values)), float(np.max(values))
+    return f"{lo:.0f} to {hi:.0f} N" if abs(hi - lo) >= 0.5 else f"{lo:.1f} N"
+
+
+def check_claims(r: Results) -> list[Claim]:
+    """The numbers the paper states (section 3 and 4), each beside the model's value."""
+    mh, ms, ml = metrics(r.hard), metrics(r.soft), metrics(r.long_hard)
+    fam = r.families
+    weight = float(Body().total_mass) * GRAVITY
+    peak, t_peak = float(mh.impact_peak), float(mh.impact_time)
+    claims = [
+        Claim("Impact peak, hard shoe (Fig. 2a)", "1353 N", f"{peak:.0f} N", abs(peak / 1353 - 1) < 0.05,
+              f"{100 * (peak / 1353 - 1):+.0f}%; agreement: within 5%"),
+        Claim("Time to the impact peak", "about 23 ms", f"{1e3 * t_peak:.1f} ms", abs(1e3 * t_peak - 23) < 3,
+              "agreement: within 3 ms"),
+        Claim("Impact peak in body weights", "about 2 BW", f"{peak / weight:.2f} BW", abs(peak / weight - 2) < 0.25,
+              f"BW = {weight:.0f} N (75.07 kg); agreement: within 0.25 BW"),
+        Claim("Hard shoe: greater impact peak than soft", "hard > soft",
+              f"{peak:.0f} N vs {float(ms.impact_peak):.0f} N", peak > float(ms.impact_peak)),
+        Claim("Hard shoe: higher loading rate than soft", "hard > soft",
+              f"{float(mh.loading_rate) / 1e3:.0f} vs {float(ms.loading_rate) / 1e3:.0f} kN/s (average)",
+              float(mh.loading_rate) > float(ms.loading_rate)),
+    ]
+    k1, k2 = (region[0] for region in r.stiffness)
+    claims.append(Claim("GRF vs m3 displacement: two stiffness regions (Fig. 2b)", "two regions",
+                        f"{k1 / 1e3:.0f} then {k2 / 1e3:.0f} kN/m", max(k1, k2) > 2 * min(k1, k2),
+                        "least-squares slopes before the impact peak and after the following minimum; "
+                        "'two regions' if one is over twice the other"))  # fmt: skip
+    v0_inc = fam["fig2c"].increments()
+    claims.append(Claim("v0 0.2 to 1.0 m/s: impact peak increments (Fig. 2c)", "up to 222 N",
+                        f"up to {v0_inc.max():.0f} N ({_range(v0_inc)})", abs(v0_inc.max() / 222 - 1) < 0.1,
+                        "increments between consecutive values; agreement: within 10%"))
+    for key, what, paper, target in (
+        ("fig3a", "m1 2.15 to 10.15 kg: impact peak increments (Fig. 3a)", "161 to 172 N", (161, 172)),
+        ("fig3b", "m2 2 to 10 kg: impact peak increments (Fig. 3b)", "up to 86 N", 86),
+        ("fig3c", "r_lm 0.22 to 5.08: impact peak increments (Fig. 3c)", "up to 126 N", 126),
+        ("fig3d", "m3 6.58 to 18.58 kg: impact peak increments (Fig. 3d)", "up to 5 N", 5),
+        ("fig3f", "r_um 0.12 to 0.64: impact peak increments (Fig. 3f)", "up to 8 N", 8),
+    ):
+        inc = fam[key].increments()
+        if isinstance(target, tuple):
+            ok = abs(inc.min() / target[0] - 1) < 0.1 and abs(inc.max() / target[1] - 1) < 0.1
+            shown = _range(inc)
+        else:
+            ok = abs(np.abs(inc).max() - target) <= max(0.1 * target, 1.0)
+            shown = f"up to {np.abs(inc).max():.1f} N ({_range(inc)})"
+        claims.append(Claim(what, paper, shown, bool(ok), "agreement: within 10% (1 N for small effects)"))
+    m4_inc = fam["fig3e"].increments()
+    claims.append(Claim("m4 38.34 to 62.34 kg: impact peak (Fig. 3e)", "no effect",
+                        f"changes {_range(m4_inc)} per step", bool(np.abs(m4_inc).max() < 1.0),
+                        "'no effect' read as under 1 N per 6 kg step"))  # fmt: skip
+    for key, what in (("fig3d", "m3"), ("fig3e", "m4")):
+        act = fam[key].increments("active_peak")
+        claims.append(Claim(f"{what} increases the active peak (Fig. 3{key[-1]})", "great increases",
+                            f"increments {_range(act)}", bool(np.all(act > 0))))  # fmt: skip
+    act_um = fam["fig3f"].series("active_peak")
+    claims.append(Claim("r_um: small effect on the active peak (Fig. 3f)", "small",
+                        f"range {act_um.max() - act_um.min():.0f} N over r_um 0.12 to 0.64",
+                        bool(act_um.max() - act_um.min() < 0.05 * act_um.mean()), "'small' read as under 5%"))
+    if bool(ml.took_off):
+        ct = float(ml.contact_time)
+        claims.append(Claim("Contact time (section 4)", "about 380 ms", f"{1e3 * ct:.0f} ms", abs(ct - 0.38) < 0.03))
+    else:
+        f = np.asarray(r.long_hard.grf)
+        claims.append(Claim("Contact time (section 4)", "about 380 ms",
+                            f"no take-off in {1e3 * CONTACT_T1:.0f} ms", False,
+                            f"passive model: GRF falls to a minimum of {f[len(f) // 3:].min():.0f} N and settles "
+                            f"towards body weight ({weight:.0f} N)"))  # fmt: skip
+    return claims
+
+
+# ----------------------------------------------------------------------------------------------- figures
+def _figures(r: Results, out: Path) -> dict[str, str]:
+    from ._plot import _pyplot, add_peak_legend_note, plot_grf, plot_grf_displacement
+
+    plt = _pyplot()
+    files = {}
+
+    def save(fig, name):
+        fig.savefig(out / name, dpi=130)
+        plt.close(fig)
+        files[name.split(".")[0]] = name
+
+    fig = plot_grf([r.soft, r.hard], ["soft shoe", "hard shoe"], colors=["C0", "C3"],
+                   title="Fig. 2a: soft vs hard shoe (Table 1 body, v0 = 0.6 m/s)")  # fmt: skip
+    add_peak_legend_note(fig.axes[0])
+    save(fig, "fig2a.png")
+    fig = plot_grf_displacement(r.hard, title="Fig. 2b: GRF vs m3 displacement, loading phase, hard shoe")
+    for (slope, intercept, lo, hi), ls in zip(r.stiffness, ("--", ":")):
+        x = np.linspace(lo, hi, 20)
+        fig.axes[0].plot(x * 1e3, slope * x + intercept, ls, color="k", lw=1.2, label=f"slope {slope / 1e3:.0f} kN/m")
+    fig.axes[0].legend(frameon=False, fontsize=8, loc="lower right")
+    save(fig, "fig2b.png")
+    for key, fam in r.families.items():
+        fig = plot_grf(fam.runs, [f"{v:g}" for v in fam.values], legend_title=fam.label,
+                       title=f"Fig. {key[3:]}: {fam.label}, hard shoe")  # fmt: skip
+        add_peak_legend_note(fig.axes[0])
+        save(fig, f"{key}.png")
+    return files
+
+
+# ------------------------------------------------------------------------------------------------ report
+def _table(rows: list[list[str]], header: list[str]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def claims_table(claims: list[Claim]) -> str:
+    """The published-vs-model table, markdown."""
+    rows = [[c.what, c.paper, c.model, "agrees" if c.agrees else "**differs**", c.note] for c in claims]
+    return _table(rows, ["statement (section 3)", "paper", "model (Tables 1, 2 as printed)", "", "note"])
+
+
+def _family_table(fam: Family) -> str:
+    rows = []
+    for value, m in zip(fam.values, fam.metrics):
+        rows.append([f"{value:g}", f"{float(m.impact_peak):.1f}", f"{1e3 * float(m.impact_time):.2f}",
+                     f"{float(m.active_peak):.1f}", f"{1e3 * float(m.active_time):.1f}",
+                     f"{float(m.loading_rate) / 1e3:.1f}"])  # fmt: skip
+    return _table(rows, [fam.label, "impact peak (N)", "at (ms)", "active peak (N)", "at (ms)", "loading rate (kN/s)"])
+
+
+def _discussion(r: Results) -> str:
+    mh = metrics(r.hard)
+    differ = [c for c in r.claims if not c.agrees]
+    text = [
+        f"With Table 1 and Table 2 exactly as printed, {len(r.claims) - len(differ)} of {len(r.claims)} statements "
+        f"are met and {len(differ)} are not.",
+        "",
+        f"- The hard-shoe impact peak is {float(mh.impact_peak):.0f} N at {1e3 * float(mh.impact_time):.1f} ms, "
+        "lower and much earlier than the published 1353 N at about 23 ms. The trends the paper reports (hard above "
+        "soft, peaks rising with v0, m1, m2 and r_lm, the upper body mattering little for the impact peak and much "
+        "for the active peak) are reproduced in direction; the sizes of the increments are not.",
+        "- Possible reasons, none of which this report can decide: a typo in Table 1 or 2 (a single printed value "
+        "that is off), units (Table 1 prints K5 in kg/s; read here as 18 kN/m), a different initial condition "
+        "(e.g. the upper body landing with a different velocity or pre-compressed springs rather than all masses "
+        "at rest length moving at v0), or a DADS-specific detail of the contact element. Issue 6 searches for the "
+        "smallest parameter change that reproduces the figures.",
+        "- The passive model does not leave the ground: after the active peak the GRF oscillates towards body "
+        "weight, so no 380 ms contact time exists in the model. The paper's 'estimated 380 ms' was presumably "
+        "extrapolated; the model gives nothing to compare it with.",
+        "- No parameter was tuned: every number here is the model as printed.",
+    ]
+    return "\n".join(text)
+
+
+def write_report(r: Results, out: str | os.PathLike = "wobblejax-report") -> Path:
+    """Write report.md and one PNG per panel into ``out``, atomically (a failed run leaves no half report)."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        files = _figures(r, tmp)
+        parts = [
+            "# Liu & Nigg (2000) reproduced with wobblejax",
+            "",
+            f"Generated {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC by `wobblejax reproduce` "
+            f"(wobblejax {_version()}, jax {jax.__version__}, {platform.machine()} {platform.system()}, "
+            f"{os.cpu_count()} CPUs) in {r.elapsed_s:.1f} s. Body: Table 1; shoes: Table 2; A_c = 2; "
+            f"touchdown at v0 = {V0} m/s with all masses at x = 0; {1e3 * T1:.0f} ms simulated.",
+            "",
+            "## Published numbers beside the model's",
+            "",
+            claims_table(r.claims),
+            "",
+            "## What the differences could mean",
+            "",
+            _discussion(r),
+            "",
+            "## Fig. 2",
+            "",
+            f"![Fig. 2a]({files['fig2a']})",
+            "",
+            f"![Fig. 2b]({files['fig2b']})",
+            "",
+        ]
+        for key, fam in r.families.items():
+            parts += [f"## Fig. {key[3:]}: {fam.label}", "", f"![{key}]({files[key]})", "", _family_table(fam), ""]
+        (tmp / "report.md").write_text("\n".join(parts))
+        if out.exists():
+            shutil.rmtree(out)
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+def check_output_dir(out: str | os.PathLike) -> None:
+    """Fail before any work if ``out`` cannot become a report folder."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out}: exists and is not a directory")
+    parent = next((p for p in out.parents if p.exists()), Path("."))
+    if not parent.is_dir():
+        raise ValueError(f"--out {out}: {parent} is not a directory")
+    if not os.access(parent, os.W_OK):
+        raise ValueError(f"--out {out}: {parent} is not writable")
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
+
+
+def reproduce(out: str | os.PathLike = "wobblejax-report", progress: Callable[[str], None] = lambda s: None) -> Results:
+    """Rerun the paper (sections 2, 3) and write the report into ``out``; returns the results."""
+    check_output_dir(out)
+    results = run_experiments(progress)
+    write_report(results, out)
+    return results
