@@ -33,8 +33,9 @@ class Metrics(eqx.Module):
             impact peak (N, s); the largest GRF of the window if there is no impact peak.
         loading_rate: average loading rate, impact_peak / impact_time (N/s).
         max_loading_rate: largest dF/dt while the GRF rises from 20% to 80% of the impact peak
-            (N/s). The contact law's ``x^d`` with d < 1 makes dF/dt infinite at touchdown, so the
-            maximum over the whole rise would be unbounded; the 20-80% band is the usual remedy.
+            (N/s), the band edges located on the interpolant (so independent of the save step). The
+            contact law's ``x^d`` with d < 1 makes dF/dt infinite at touchdown, so the maximum over
+            the whole rise would be unbounded; the 20-80% band is the usual remedy.
         contact_time: first return of the GRF to zero after the impact (s); NaN if none in the
             window ("no take-off": passive model, section 2).
         has_impact_peak, has_active_peak, took_off: whether each feature exists.
@@ -62,8 +63,8 @@ class Metrics(eqx.Module):
         return out
 
 
-def _grf_derivatives(run: Run):
-    """F, dF/dt, d2F/dt2, d3F/dt3 at every saved sample, exact along the vector field."""
+def _flow_derivatives(run: Run):
+    """Functions of one state (8,): F and its 1st to 3rd time derivatives along the vector field (exact)."""
     args = (run.body, run.shoe, run.area)
 
     def force(y):
@@ -75,7 +76,28 @@ def _grf_derivatives(run: Run):
     d1 = along_flow(force)
     d2 = along_flow(d1)
     d3 = along_flow(d2)
-    return tuple(jax.vmap(fn)(run.states) for fn in (force, d1, d2, d3))
+    return force, d1, d2, d3
+
+
+def _grf_derivatives(run: Run):
+    """F, dF/dt, d2F/dt2, d3F/dt3 at every saved sample, exact along the vector field."""
+    return tuple(jax.vmap(fn)(run.states) for fn in _flow_derivatives(run))
+
+
+def _derivatives_at(run: Run):
+    """``at(k)``: (F, dF/dt, d2F/dt2, d3F/dt3) at the samples of the index array k.
+
+    The metrics detect features from F and dF/dt at every sample, and need the higher derivatives
+    only at the few samples that bracket them: computing those there alone is most of the cost saved.
+    """
+    fns = _flow_derivatives(run)
+    n = run.states.shape[0]
+
+    def at(k):
+        y = run.states[jnp.clip(k, 0, n - 1)]
+        return tuple(jax.vmap(fn)(y) for fn in fns)
+
+    return at
 
 
 def _hermite_coefficients(h, f0, f1, d0, d1, dd0, dd1):
@@ -94,27 +116,52 @@ def _polyval(c, s):
     return sum(c[k] * s**k for k in range(6))
 
 
-def _refine_max(ts, f, df, ddf, dddf, j):
+def _refine_max(ts, j, at):
     """Refine a sampled maximum near sample j to the maximum of the local quintic Hermite interpolant.
 
-    Brackets [j, j+1] if f is still rising at j, else [j-1, j]; a bracket without a sign change of
-    df (a maximum at the edge of the data) returns the sample itself. Newton on the interpolant's
-    slope, unrolled, so the result is differentiable.
+    ``at(k)`` gives (value, slope, curvature) at the samples k. Brackets [j, j+1] if the value is
+    still rising at j, else [j-1, j]; a bracket without a sign change of the slope (a maximum at the
+    edge of the data) returns the sample itself. Newton on the interpolant's slope, unrolled, so the
+    result is differentiable.
     """
     n = ts.shape[0]
-    i = jnp.clip(jnp.where(df[j] > 0, j, j - 1), 0, n - 2)
+    f_j, df_j, _ = at(j[None])
+    i = jnp.clip(jnp.where(df_j[0] > 0, j, j - 1), 0, n - 2)
+    f, df, ddf = at(jnp.stack([i, i + 1]))
     h = ts[i + 1] - ts[i]
-    c = _hermite_coefficients(h, f[i], f[i + 1], df[i], df[i + 1], ddf[i], ddf[i + 1])
+    c = _hermite_coefficients(h, f[0], f[1], df[0], df[1], ddf[0], ddf[1])
     slope = jnp.stack([k * c[k] for k in range(1, 6)] + [jnp.zeros_like(c[0])])
     curve = jnp.stack([k * slope[k] for k in range(1, 6)] + [jnp.zeros_like(c[0])])
-    bracketed = (df[i] > 0) & (df[i + 1] <= 0)
-    denom = jnp.where(bracketed, df[i] - df[i + 1], 1.0)
-    s = jnp.clip(df[i] / denom, 0.0, 1.0)
+    bracketed = (df[0] > 0) & (df[1] <= 0)
+    denom = jnp.where(bracketed, df[0] - df[1], 1.0)
+    s = jnp.clip(df[0] / denom, 0.0, 1.0)
     for _ in range(8):
         step = _polyval(slope, s) / jnp.where(_polyval(curve, s) < 0, _polyval(curve, s), -1.0)
         s = jnp.clip(s - step, 0.0, 1.0)
     t_ref, f_ref = ts[i] + s * h, _polyval(c, s)
-    return jnp.where(bracketed, t_ref, ts[j]), jnp.where(bracketed, f_ref, f[j])
+    return jnp.where(bracketed, t_ref, ts[j]), jnp.where(bracketed, f_ref, f_j[0])
+
+
+def _crossing(ts, f, df, ddf_at, level, allowed):
+    """First upward crossing of ``level`` by F among the allowed intervals [i, i+1].
+
+    Returns (time, dF/dt there, found), both from the local quintic Hermite interpolant (Newton,
+    unrolled, so differentiable).
+    """
+    n = ts.shape[0]
+    up = (f[:-1] < level) & (f[1:] >= level) & allowed[:-1]
+    i, found = _first(up)
+    i = jnp.clip(i, 0, n - 2)
+    h = ts[i + 1] - ts[i]
+    ddf = ddf_at(jnp.stack([i, i + 1]))
+    c = _hermite_coefficients(h, f[i], f[i + 1], df[i], df[i + 1], ddf[0], ddf[1])
+    slope = jnp.stack([k * c[k] for k in range(1, 6)] + [jnp.zeros_like(c[0])])
+    gap = f[i + 1] - f[i]
+    s = jnp.clip((level - f[i]) / jnp.where(found & (gap > 0), gap, 1.0), 0.0, 1.0)
+    for _ in range(8):
+        d = _polyval(slope, s)
+        s = jnp.clip(s - (_polyval(c, s) - level) / jnp.where(d > 0, d, 1.0), 0.0, 1.0)
+    return ts[i] + s * h, jnp.where(found, _polyval(slope, s) / h, -jnp.inf), found
 
 
 def _first(mask):
@@ -124,7 +171,12 @@ def _first(mask):
 
 def _metrics_one(run: Run) -> Metrics:
     ts = run.ts
-    f, df, ddf, dddf = _grf_derivatives(run)
+    force, d1, _, _ = _flow_derivatives(run)
+    f, df = jax.vmap(force)(run.states), jax.vmap(d1)(run.states)
+    at = _derivatives_at(run)
+    peak_at = lambda k: (f[jnp.clip(k, 0, f.shape[0] - 1)], df[jnp.clip(k, 0, f.shape[0] - 1)], at(k)[2])  # noqa: E731
+    rate_at = lambda k: at(k)[1:]  # dF/dt, its slope and curvature  # noqa: E731
+    ddf_at = lambda k: at(k)[2]  # noqa: E731
     idx = jnp.arange(ts.shape[0])
     nan = jnp.nan
 
@@ -133,7 +185,7 @@ def _metrics_one(run: Run) -> Metrics:
     rising_then_falling = jnp.concatenate([rising_then_falling, jnp.zeros(1, bool)])
     i_imp, has_imp = _first(rising_then_falling & (ts <= IMPACT_WINDOW))
     j_imp = jnp.where(f[i_imp + 1] > f[i_imp], i_imp + 1, i_imp)
-    impact_time, impact_peak = _refine_max(ts, f, df, ddf, dddf, j_imp)
+    impact_time, impact_peak = _refine_max(ts, j_imp, peak_at)
 
     # First local minimum after the impact peak, then the largest GRF after it.
     falling_then_rising = (df[:-1] < 0) & (df[1:] >= 0)
@@ -141,26 +193,37 @@ def _metrics_one(run: Run) -> Metrics:
     i_min, has_min = _first(falling_then_rising & (idx > i_imp))
     start = jnp.where(has_imp, jnp.where(has_min, i_min, ts.shape[0]), 0)
     j_act = jnp.argmax(jnp.where(idx > start, f, -jnp.inf))
-    has_act = (j_act < ts.shape[0] - 1) & (start < ts.shape[0]) & (j_act > 0)
-    active_time, active_peak = _refine_max(ts, f, df, ddf, dddf, j_act)
+    last = jnp.argmax(ts >= ts[-1])  # the end of the window (rows after it may repeat it)
+    has_act = (j_act < last) & (start < ts.shape[0]) & (j_act > 0)
+    active_time, active_peak = _refine_max(ts, j_act, peak_at)
 
-    # Loading rates up to the impact peak.
+    # Loading rates up to the impact peak. The largest dF/dt over the 20-80% band is the largest of:
+    # the slope where F crosses each band edge (exact on the interpolant, so independent of the save
+    # step), and an interior maximum of dF/dt inside the band.
     lo, hi = LOADING_BAND
-    in_band = (ts <= impact_time) & (f >= lo * impact_peak) & (f <= hi * impact_peak)
+    rising = idx < jnp.where(f[i_imp + 1] > f[i_imp], i_imp + 1, i_imp)
+    t_lo, rate_lo, has_lo = _crossing(ts, f, df, ddf_at, lo * impact_peak, rising)
+    t_hi, rate_hi, has_hi = _crossing(ts, f, df, ddf_at, hi * impact_peak, rising)
+    in_band = (ts >= t_lo) & (ts <= t_hi)
     j_rate = jnp.argmax(jnp.where(in_band, df, -jnp.inf))
-    _, max_rate = _refine_max(ts, df, ddf, dddf, jnp.zeros_like(dddf), j_rate)
-    # d4F/dt4 is not needed to better than the save step: the band edge usually bounds it anyway.
-    max_rate = jnp.where(jnp.any(in_band), jnp.maximum(max_rate, df[j_rate]), nan)
+    # d4F/dt4 is taken as 0: the interior candidate only has to be found, the edges bound it anyway.
+    t_in, rate_in = _refine_max(ts, j_rate, rate_at)
+    rate_in = jnp.where((t_in >= t_lo) & (t_in <= t_hi), rate_in, -jnp.inf)
+    rate_in = jnp.where(jnp.any(in_band), jnp.maximum(rate_in, df[j_rate]), -jnp.inf)
+    max_rate = jnp.maximum(jnp.maximum(rate_lo, rate_hi), rate_in)
+    max_rate = jnp.where(has_lo & has_hi, max_rate, nan)
 
     # Take-off: the GRF returns to zero after the impact; refined by a 2nd-order Taylor root.
     lands = (f[:-1] > 0) & (f[1:] <= 0)
     lands = jnp.concatenate([lands, jnp.zeros(1, bool)])
     i_off, took_off = _first(lands & (idx > jnp.where(has_imp, i_imp, 0)))
-    tau = jnp.clip(-f[i_off] / jnp.where(df[i_off] < 0, df[i_off], -1.0), 0.0, ts[1] - ts[0])
+    h_off = ts[jnp.minimum(i_off + 1, ts.shape[0] - 1)] - ts[i_off]  # samples may be unevenly spaced
+    ddf_off = ddf_at(i_off[None])[0]
+    tau = jnp.clip(-f[i_off] / jnp.where(df[i_off] < 0, df[i_off], -1.0), 0.0, h_off)
     for _ in range(4):
-        val = f[i_off] + df[i_off] * tau + 0.5 * ddf[i_off] * tau**2
-        slope = df[i_off] + ddf[i_off] * tau
-        tau = jnp.clip(tau - val / jnp.where(slope < 0, slope, -1.0), 0.0, ts[1] - ts[0])
+        val = f[i_off] + df[i_off] * tau + 0.5 * ddf_off * tau**2
+        slope = df[i_off] + ddf_off * tau
+        tau = jnp.clip(tau - val / jnp.where(slope < 0, slope, -1.0), 0.0, h_off)
     contact_time = ts[i_off] + tau
 
     ok = run.status == 0

@@ -70,7 +70,18 @@ def _check_scalar(name, value, unit, *, positive=False):
 
 
 @eqx.filter_jit
-def _solve(body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int, throw: bool, adjoint):
+def _solve(
+    body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int, throw: bool, adjoint, ts=None,
+    save_steps: bool = False,
+):
+    """The solve behind ``simulate`` and the batch path.
+
+    ``ts``: optional save times (s), increasing from 0 to t1; default ``n_save`` uniform times.
+    ``save_steps``: save the state at t0 and at every accepted solver step instead (``max_steps + 1``
+    rows; rows after the last step repeat the final time and state). Metrics refine between samples
+    with exact derivatives, so the solver's own steps are enough samples for them, and saving there
+    skips all dense-output interpolation: the batch path's choice.
+    """
     invalid = body.invalid() | shoe.invalid() | ~jnp.all(jnp.isfinite(y0)) | ~(area > 0) | ~jnp.isfinite(area)
     if throw:
         y0 = eqx.error_if(y0, invalid, "invalid input: a parameter, v0 or the initial state is out of range")
@@ -79,7 +90,7 @@ def _solve(body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int,
     safe_shoe = jax.tree_util.tree_map(lambda x, d: jnp.where(invalid, d, x), shoe, Shoe.hard())
     safe_y0 = jnp.where(invalid, touchdown_state(0.6), y0)
     safe_area = jnp.where(invalid, 2.0, area)
-    ts = jnp.linspace(0.0, t1, n_save)
+    ts = jnp.linspace(0.0, t1, n_save) if ts is None else ts
     solution = diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field),
         diffrax.Tsit5(),
@@ -88,13 +99,19 @@ def _solve(body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int,
         dt0=None,
         y0=safe_y0,
         args=(safe_body, safe_shoe, safe_area),
-        saveat=diffrax.SaveAt(ts=ts),
+        saveat=diffrax.SaveAt(t0=True, steps=True) if save_steps else diffrax.SaveAt(ts=ts),
         stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
         max_steps=max_steps,
         throw=throw,
         adjoint=adjoint,
     )
     result = solution.result
+    ys = solution.ys
+    if save_steps:  # pad the unused rows with the final time and state
+        used = jnp.isfinite(solution.ts)
+        last = jnp.maximum(jnp.sum(used) - 1, 0)
+        ts = jnp.where(used, solution.ts, solution.ts[last])
+        ys = jnp.where(used[:, None], ys, ys[last])
     status = jnp.where(
         invalid,
         1,
@@ -104,7 +121,7 @@ def _solve(body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int,
             jnp.where(result == diffrax.RESULTS.max_steps_reached, 2, 3),
         ),
     )
-    states = jnp.where(status == 0, solution.ys, jnp.nan)
+    states = jnp.where(status == 0, ys, jnp.nan)
     grf = ground_force(states, safe_body, safe_shoe, safe_area)
     return Run(
         ts=ts,

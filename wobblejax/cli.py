@@ -9,7 +9,7 @@ import sys
 from ._commands._common import UserError
 
 #: Subcommand modules under wobblejax._commands, in the order ``--help`` lists them.
-COMMANDS = ("simulate", "reproduce")
+COMMANDS = ("simulate", "reproduce", "sensitivity", "sweep", "fit_body", "pendulum", "fit_shoe")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -21,7 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="wobblejax", description="Liu & Nigg (2000) running-impact model, in JAX.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
     for name in COMMANDS:
-        module = importlib.import_module(f"wobblejax._commands.{name}")
+        module = importlib.import_module(f"wobblejax._commands.{name.replace('-', '_')}")
         command = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
         module.add_arguments(command)
         command.set_defaults(_run=module.run)

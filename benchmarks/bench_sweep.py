@@ -1,0 +1,355 @@
+"""Batch-sweep benchmark (issue 3): wobblejax batches against a numba kernel, scipy and naive diffrax.
+
+    python benchmarks/bench_sweep.py            # writes benchmarks/results_sweep.md
+    python benchmarks/bench_sweep.py --quick    # smaller sizes, for a smoke test
+
+The work: full 0.25 s hard-shoe simulations (Table 1 body) at N touchdown velocities from 0.2 to
+1.2 m/s, with impact and active peaks. Every timing is warm (compiled before the clock starts) and
+taken in this one run, so the ratios compare like with like on this machine. Needs the ``bench``
+extra (numba, scipy).
+"""
+
+from __future__ import annotations
+
+import os
+
+# One XLA CPU device per core, so that wobblejax can shard the batch over all cores (as over GPUs).
+# Must be set before jax is imported.
+os.environ.setdefault("XLA_FLAGS", f"--xla_force_host_platform_device_count={os.cpu_count()}")
+
+import argparse  # noqa: E402
+import datetime  # noqa: E402
+import platform  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+
+jax.config.update("jax_enable_x64", True)
+
+import wobblejax as wj  # noqa: E402
+from wobblejax import _sweep  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent / "tests"))  # the independent scipy model (tests/reference.py)
+
+import _numba_kernel as nk  # noqa: E402
+import reference as ref  # noqa: E402
+
+NOTES = """## What was tried, and what it bought
+
+Measured during development on this machine (2 shared cores, noisy: +-30% between runs), 256 members:
+
+1. **Where the time goes.** A vmapped Tsit5 solve of 0.25 s takes ~110 steps and, saving only the final
+   state, runs at ~9,000-18,000 simulations/s on one core. Saving at 2501 times (diffrax `SaveAt(ts=...)`)
+   cuts that 4-6x: every saved time is an iteration of an inner while-loop that evaluates the solver's dense
+   interpolant, and under `vmap` that loop runs in lockstep. Dense saving, not the solve, is the cost.
+2. **Metrics in the same jit, chunks of 256 per device, padded** (one compile per chunk shape, for every
+   batch size): 1.5x over the naive single vmap in a quieter run, 0.86x in a run with the load average at 5
+   (other work on the 2 cores): within the noise here. Its sure gains are memory (the naive vmap of 10,000
+   holds 10,000 x 2501 x 8 states, 1.6 GB) and persistence/resume per chunk. 64 per device is clearly too small.
+3. **Metrics: higher derivatives only where they are used.** The metrics need F and dF/dt at every sample
+   (to detect features) but d2F/dt2 and d3F/dt3 only at the few samples bracketing a peak, band edge or
+   take-off; computing them only there made `wj.metrics` 2.3x faster (352 -> 156 ms for 256 x 2501
+   samples), with identical results (0 difference on 14 runs) and gradients.
+4. **Batch save grid** (0.1 ms in the 50 ms impact window, 0.25 ms after: 1301 samples): 1.3x. Coarser
+   grids were tried and rejected for accuracy, not speed: 0.5 ms everywhere misses the 20% loading-band
+   crossing near the x^d touchdown singularity, and where e != 1 the |v|^e kink at v1 = 0 near the impact
+   peak cost up to 4e-5 in the impact peak; after 50 ms, 0.5 ms moved flat active-peak times by 15 us.
+5. **Sharding over the 2 CPU cores** (`XLA_FLAGS=--xla_force_host_platform_device_count=2`): 1.2-1.9x,
+   limited by the other work sharing the cores.
+6. **Not adopted**: Dopri5 instead of Tsit5 (its dense output is ~2.6x cheaper to save, but it needs rtol
+   5e-8 to keep peaks within 1e-5 of DOP853, and end to end it gained only 10-20%, within the noise);
+   `ForwardMode`/`DirectAdjoint` instead of the checkpointed adjoint's loops (no measurable change).
+7. **Also fixed on the way**: `max_loading_rate` depended on the save step by up to 9% (the band edge was a
+   sample); the band edges are now located on the interpolant, so it is save-step independent (1e-7).
+
+**Goals not met** on this machine: 1.0x the numba kernel and 200x scipy. The kernel evaluates its dense
+output inline at ~50 ns a sample; diffrax's `SaveAt(ts)` costs ~0.2-0.5 us a sample per member under vmap,
+and the 1301 samples the Hermite peak refinement needs are ~3x the work of the solve itself. Closing the gap
+needs saving far fewer samples: e.g. a second pass that saves densely only around the peaks found on a coarse
+first pass (same solve, same trajectory), or metrics computed from the solver's own steps. Both change how
+the metrics sample the GRF, so they are left for a follow-up issue.
+"""
+
+HOWTO = """## Running sweeps at scale (text for the README)
+
+```python
+import numpy as np, wobblejax as wj
+res = wj.sweep(wj.Body(), wj.Shoe.hard(), v0=np.linspace(0.2, 1.2, 10_000), out="runs/v0", resume=True)
+res.to_csv("v0.csv"); res.plot("v0.png")
+```
+`wobblejax sweep v0=0.2:1.2:10000 k1=4e3,6e3,8e3 --csv out.csv --plot out.png --out runs/v0 --resume`
+
+- **All CPU cores**: XLA gives one CPU device per process by default; start Python with
+  `XLA_FLAGS=--xla_force_host_platform_device_count=$(nproc)` and the batch axis is sharded over all of them.
+- **GPU box**: install `jax[cuda12]`; the same call shards over every GPU that `jax.devices()` lists
+  (raise `chunk_size`, e.g. 65536 members per device, to fill a GPU).
+- **Several hosts** (or processes): on every host run the same script, first calling
+  `jax.distributed.initialize(coordinator_address="host0:1234", num_processes=N, process_id=i)`
+  (on CPU also `jax.config.update("jax_cpu_collectives_implementation", "gloo")`). Each process computes its
+  share of every chunk; every process gets the whole result in member order; only process 0 writes `out=`.
+- **Kill and resume**: with `out=DIR` every finished chunk is written atomically to `DIR/chunk_NNNNNN.npz` beside
+  a manifest fingerprinting the batch; `resume=True` reads them back and computes only the missing chunks.
+- **Benchmark**: `python benchmarks/bench_sweep.py` (needs the `bench` extra) rewrites this file.
+"""
+
+GRID_SAVE_DT = 2.5e-4  # s, after the 50 ms impact window, for the grid-based competitors
+RTOL_COMPILED = 1e-6  # the compiled kernel's and scipy's tolerance (issue 3)
+ATOL_COMPILED = 1e-10
+
+
+def _cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def _timed(fn, *args, repeat=1):
+    best = np.inf
+    out = None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn(*args)
+        jax.block_until_ready(out) if not isinstance(out, wj.BatchResult) else None
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+# ---------------------------------------------------------------------------------------------- runs
+
+
+def run_wobblejax(v0s, *, devices=None, save_dt=_sweep.BATCH_SAVE_DT, chunk_size=None):
+    body, shoe = wj.Body(), wj.Shoe.hard()
+    kw = dict(devices=devices, save_dt=save_dt, chunk_size=chunk_size, progress=False)
+    ndev = len(devices or jax.devices())
+    warm = min(len(v0s), (chunk_size or _sweep.MEMBERS_PER_DEVICE * ndev))
+    wj.simulate_batch(body, shoe, v0s[:warm], **kw)  # compile the chunk shape
+    seconds, res = _timed(lambda: wj.simulate_batch(body, shoe, v0s, **kw))
+    return seconds, res
+
+
+def run_naive(v0s):
+    """Naive diffrax use: one vmap over the whole batch, dense SaveAt (0.1 ms), metrics after."""
+    body, shoe = wj.Body(), wj.Shoe.hard()
+    solve = jax.jit(jax.vmap(lambda v: wj.simulate(body, shoe, v0=v, throw=False)))
+    device = jax.devices()[0]
+    x = jax.device_put(np.asarray(v0s), device)
+    solve_c = solve.lower(x).compile()
+    runs_shape = jax.eval_shape(solve, x)
+    met_c = jax.jit(wj.metrics).lower(runs_shape).compile()
+
+    def go():
+        return met_c(solve_c(x))
+
+    seconds, m = _timed(go)
+    return seconds, m
+
+
+def run_numba(v0s, ts, at_steps=False):
+    p = nk.param_vector(ref.TABLE1, ref.HARD)
+    params = np.tile(p, (len(v0s), 1))
+    nk.simulate_batch(params[:4], v0s[:4], ts, RTOL_COMPILED, ATOL_COMPILED, at_steps)  # compile
+    seconds, out = _timed(lambda: nk.simulate_batch(params, v0s, ts, RTOL_COMPILED, ATOL_COMPILED, at_steps),
+                          repeat=2)  # fmt: skip
+    return seconds, out
+
+
+def run_scipy(v0s, ts):
+    """solve_ivp (RK45, the same tolerance as the kernel) in a Python loop; same peak extraction."""
+    from scipy.integrate import solve_ivp
+
+    p = nk.param_vector(ref.TABLE1, ref.HARD)
+    out = np.empty((len(v0s), 4))
+    scratch = np.empty(8)
+    t = time.perf_counter()
+    for i, v0 in enumerate(v0s):
+        sol = solve_ivp(ref.rhs, (0.0, ts[-1]), [0.0] * 4 + [v0] * 4, method="RK45", t_eval=ts,
+                        rtol=RTOL_COMPILED, atol=ATOL_COMPILED, args=(ref.TABLE1, ref.HARD, 2.0))  # fmt: skip
+        ys = sol.y.T
+        f = ref.grf(ys[:, 0], ys[:, 4], ref.HARD, 2.0)
+        out[i] = _peaks(ts, f, ys, p, scratch)
+    return time.perf_counter() - t, out
+
+
+def _peaks(ts, f, ys, p, scratch):
+    inner = np.arange(1, len(ts) - 1)
+    is_max = (f[inner] > f[inner - 1]) & (f[inner] >= f[inner + 1]) & (ts[inner] <= 0.05)
+    if not is_max.any():
+        return [np.nan] * 4
+    imp = inner[is_max][0]
+    dfs = np.zeros(len(ts))
+    for j in (imp - 1, imp, imp + 1):
+        dfs[j] = nk._dfdt(np.ascontiguousarray(ys[j]), p, scratch)
+    t_imp, f_imp = nk._refine(ts, f, dfs, imp)
+    after = inner[(inner > imp) & (f[inner] < f[inner - 1]) & (f[inner] <= f[inner + 1])]
+    if not after.size:
+        return [f_imp, t_imp, np.nan, np.nan]
+    act = after[0] + 1 + int(np.argmax(f[after[0] + 1 :]))
+    if act >= len(ts) - 1:
+        return [f_imp, t_imp, np.nan, np.nan]
+    for j in (act - 1, act, act + 1):
+        dfs[j] = nk._dfdt(np.ascontiguousarray(ys[j]), p, scratch)
+    t_act, f_act = nk._refine(ts, f, dfs, act)
+    return [f_imp, t_imp, f_act, t_act]
+
+
+# ---------------------------------------------------------------------------------------------- main
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
+    parser.add_argument("--out", default=str(HERE / "results_sweep.md"))
+    args = parser.parse_args(argv)
+
+    n_main = 2_000 if args.quick else 10_000
+    n_scipy = 10 if args.quick else 40
+    n_naive = 1_000 if args.quick else 10_000
+    scaling = [100, 1_000, 10_000] if args.quick else [100, 1_000, 10_000, 100_000]
+    n_ablation = 1_024 if args.quick else 4_096
+
+    v0s = np.linspace(0.2, 1.2, n_main)
+    ts = _sweep.save_times(0.25, GRID_SAVE_DT)  # the save grid of the grid-based competitors
+    devices = jax.devices()
+    print(f"{len(devices)} XLA CPU devices; {n_main} members", flush=True)
+    lines = []
+
+    t_wj, res = run_wobblejax(v0s)
+    print(f"wobblejax batch: {t_wj:.2f} s", flush=True)
+    t_nb_grid, nb = run_numba(v0s, ts)
+    t_nb, nb_steps = run_numba(v0s, ts, at_steps=True)
+    print(f"numba DP5(4):    {t_nb_grid:.2f} s on the grid, {t_nb:.2f} s at its steps", flush=True)
+    sub = v0s[np.linspace(0, n_main - 1, n_scipy).round().astype(int)]
+    t_sp_sub, sp = run_scipy(sub, ts)
+    t_sp = t_sp_sub * n_main / n_scipy
+    print(f"scipy loop:      {t_sp_sub:.2f} s for {n_scipy} -> {t_sp:.1f} s for {n_main}", flush=True)
+    t_nv, nv = run_naive(np.linspace(0.2, 1.2, n_naive))
+    t_nv_scaled = t_nv * n_main / n_naive
+    print(f"naive diffrax:   {t_nv:.2f} s for {n_naive}", flush=True)
+
+    # Accuracy cross-checks (same model, three integrators).
+    m = res.metrics
+    d_nb_imp = np.nanmax(np.abs(nb[:, 0] / m.impact_peak - 1))
+    d_nb_act = np.nanmax(np.abs(nb[:, 2] / m.active_peak - 1))
+    d_nbs_imp = np.nanmax(np.abs(nb_steps[:, 0] / m.impact_peak - 1))
+    idx = np.searchsorted(v0s, sub)
+    d_sp_imp = np.nanmax(np.abs(sp[:, 0] / m.impact_peak[idx] - 1))
+    batch_naive = wj.simulate_batch(wj.Body(), wj.Shoe.hard(), np.linspace(0.2, 1.2, n_naive), progress=False)
+    d_nv_imp = np.nanmax(np.abs(np.asarray(nv.impact_peak) / batch_naive.metrics.impact_peak - 1))
+    d_nv_act = np.nanmax(np.abs(np.asarray(nv.active_peak) / batch_naive.metrics.active_peak - 1))
+
+    # What each step bought (one configuration at a time, same members).
+    va = np.linspace(0.2, 1.2, n_ablation)
+    t_a0, _ = run_naive(va)
+    t_a1, _ = run_wobblejax(va, devices=devices[:1], save_dt=1e-4)
+    t_a2, _ = run_wobblejax(va, devices=devices[:1], save_dt=GRID_SAVE_DT)
+    t_a3, _ = run_wobblejax(va, devices=devices[:1])
+    t_a4, _ = run_wobblejax(va, devices=devices)
+    chunk_rows = []
+    for per_device in (64, 128, 256, 512, 1024):
+        t_c, _ = run_wobblejax(va, chunk_size=per_device * len(devices))
+        chunk_rows.append((per_device, t_c))
+    print("ablation done", flush=True)
+
+    # Linear scaling of the wobblejax batch.
+    scale_rows = []
+    for n in scaling:
+        t_s, r = run_wobblejax(np.linspace(0.2, 1.2, n))
+        scale_rows.append((n, t_s, int((r.status != 0).sum())))
+        print(f"scaling {n}: {t_s:.2f} s", flush=True)
+
+    thr = lambda n, t: n / t  # noqa: E731
+    jax_version = f"jax {jax.__version__}, jaxlib {jax.lib.__version__}" if hasattr(jax, "lib") else jax.__version__
+    import diffrax
+    import numba
+
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                cwd=HERE).stdout.strip()  # fmt: skip
+    except OSError:
+        commit = "?"
+    lines += [
+        "# Batch-sweep benchmark (issue 3)",
+        "",
+        f"Written by `python benchmarks/bench_sweep.py` on {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC"
+        + (" (--quick)" if args.quick else "") + ".",
+        "",
+        f"- machine: {_cpu_name()}, {os.cpu_count()} cores ({platform.system()} {platform.release()}); "
+        "shared with other work while it ran, so expect some noise",
+        f"- {jax_version}, diffrax {diffrax.__version__}, numba {numba.__version__}, numpy {np.__version__}, "
+        f"Python {platform.python_version()}; git {commit}",
+        f"- XLA: {len(devices)} CPU devices (`XLA_FLAGS={os.environ.get('XLA_FLAGS', '')}`), float64",
+        "- work: full 0.25 s hard-shoe simulations (Table 1 body), v0 from 0.2 to 1.2 m/s, impact and active "
+        f"peaks; wobblejax samples at its solver steps; grid-based competitors sample "
+        f"{len(ts)} save times (0.1 ms in the 50 ms impact window, 0.25 ms after); all timings warm",
+        "",
+        "## Throughput",
+        "",
+        "| implementation | members | seconds | simulations/s | wobblejax is |",
+        "|---|---:|---:|---:|---:|",
+        f"| wobblejax `simulate_batch` (Tsit5, rtol 1e-7, default accuracy; chunks sharded over {len(devices)} "
+        f"devices) | {n_main} | {t_wj:.2f} | {thr(n_main, t_wj):,.0f} | 1 |",
+        f"| numba Dormand-Prince 5(4), rtol 1e-6, `prange` over {os.cpu_count()} cores, peaks from its own "
+        f"steps | {n_main} | {t_nb:.2f} | {thr(n_main, t_nb):,.0f} | **{t_nb / t_wj:.2f}x** |",
+        f"| the same numba kernel sampling a {len(ts)}-point grid with its dense output | {n_main} | "
+        f"{t_nb_grid:.2f} | {thr(n_main, t_nb_grid):,.0f} | {t_nb_grid / t_wj:.2f}x |",
+        f"| scipy `solve_ivp` RK45, rtol 1e-6, Python loop ({n_scipy} members, extrapolated) | {n_main} | "
+        f"{t_sp:.1f} | {thr(n_main, t_sp):,.0f} | **{t_sp / t_wj:.0f}x** |",
+        f"| naive diffrax: one `vmap` over the whole batch, dense SaveAt (2501 samples), one device | {n_naive} | "
+        f"{t_nv:.2f} | {thr(n_naive, t_nv):,.0f} | **{t_nv_scaled / t_wj:.1f}x** |",
+        "",
+        "Ratios are wobblejax throughput / the other's throughput (goals: >= 1.0x numba, >= 200x scipy).",
+        "",
+        "Agreement of the peaks (same model, different integrators): "
+        f"numba (grid) vs wobblejax impact {d_nb_imp:.1e}, active {d_nb_act:.1e}, numba (steps) impact "
+        f"{d_nbs_imp:.1e} (max relative; numba runs at rtol 1e-6); "
+        f"scipy vs wobblejax impact {d_sp_imp:.1e}; naive (simulate's 0.1 ms grid) vs the batch save grid: impact "
+        f"{d_nv_imp:.1e}, active {d_nv_act:.1e}. "
+        f"Failed members in the wobblejax batch: {int((res.status != 0).sum())}.",
+        "",
+        f"## What each step bought ({n_ablation} members)",
+        "",
+        "| configuration | seconds | simulations/s | vs previous |",
+        "|---|---:|---:|---:|",
+        f"| naive: one vmap, dense 0.1 ms SaveAt (2501 samples), metrics in a second jit, one device | {t_a0:.2f} | "
+        f"{thr(n_ablation, t_a0):,.0f} | |",
+        f"| chunks of {_sweep.MEMBERS_PER_DEVICE} (padded, one compile), metrics in the same jit, one device | "
+        f"{t_a1:.2f} | {thr(n_ablation, t_a1):,.0f} | {t_a0 / t_a1:.2f}x |",
+        f"| + coarser save grid ({len(ts)} samples instead of 2501) | {t_a2:.2f} | {thr(n_ablation, t_a2):,.0f} | "
+        f"{t_a1 / t_a2:.2f}x |",
+        f"| + save at the solver's own steps, no interpolation (the default) | {t_a3:.2f} | "
+        f"{thr(n_ablation, t_a3):,.0f} | {t_a2 / t_a3:.2f}x |",
+        f"| + batch axis sharded over {len(devices)} CPU devices | {t_a4:.2f} | {thr(n_ablation, t_a4):,.0f} | "
+        f"{t_a3 / t_a4:.2f}x |",
+        "",
+        "Chunk size (members per device per compiled call), default configuration:",
+        "",
+        "| per device | seconds | simulations/s |",
+        "|---:|---:|---:|",
+        *[f"| {c} | {t:.2f} | {thr(n_ablation, t):,.0f} |" for c, t in chunk_rows],
+        "",
+        "## Scaling with batch size (wobblejax, default configuration)",
+        "",
+        "| members | seconds | microseconds per member | failed |",
+        "|---:|---:|---:|---:|",
+        *[f"| {n} | {t:.3f} | {t / n * 1e6:.0f} | {f} |" for n, t, f in scale_rows],
+        "",
+        NOTES,
+        HOWTO,
+    ]
+    Path(args.out).write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,42 @@
+"""Execute the notebooks (quick mode, WOBBLEJAX_QUICK=1) so that they cannot rot.
+
+A notebook fails the test if any cell raises, including its own ``assert`` cells. To add a
+notebook, add its file name to NOTEBOOKS.
+"""
+
+import os
+from pathlib import Path
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
+NOTEBOOKS = [
+    "local_sensitivity.ipynb",
+    "sobol.ipynb",
+    "published_figures.ipynb",
+    "posterior.ipynb",
+]
+TIMEOUT_S = 300  # per cell
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS)
+def test_notebook_executes(name, monkeypatch):
+    path = NOTEBOOK_DIR / name
+    assert path.exists(), f"missing notebook {path}"
+    monkeypatch.setenv("WOBBLEJAX_QUICK", "1")  # inherited by the kernel
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    nb = nbformat.read(path, as_version=4)
+    client = NotebookClient(
+        nb, timeout=TIMEOUT_S, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}
+    )
+    client.execute()  # raises CellExecutionError on the first failing cell
+    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
+    assert not errors
+    # The committed copy must be executed, with its figures stored.
+    committed = nbformat.read(path, as_version=4)
+    code = [c for c in committed.cells if c.cell_type == "code"]
+    assert all(c.get("execution_count") for c in code), f"{name} is not committed executed"
+    assert any(o.get("data", {}).get("image/png") for c in code for o in c.get("outputs", [])), f"{name} has no plot"
+    assert os.environ["WOBBLEJAX_QUICK"] == "1"

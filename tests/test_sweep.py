@@ -1,0 +1,217 @@
+"""Sweeps and batches: against per-member simulate calls, shapes, CSV, one compile, failures, kill + resume."""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import jax
+import numpy as np
+import pytest
+
+import wobblejax as wj
+from wobblejax import _sweep
+from wobblejax.cli import main as cli_main
+
+FIELDS = list(wj.METRIC_KEYS) + ["has_impact_peak", "has_active_peak", "took_off"]
+CHUNK = 4  # one chunk shape for (almost) every test here: each new shape is a compile
+
+
+def _single(body, shoe, v0, **kw):
+    run = wj.simulate(body, shoe, v0=v0, throw=False, **kw)
+    return wj.metrics(run), int(run.status)
+
+
+def test_grid_matches_per_member_simulate_and_mass_ratio_keeps_totals():
+    body = wj.Body(k1=7e3)
+    v0s, ratios = np.array([0.35, 0.9]), np.array([0.5, 2.0])
+    res = wj.sweep(body, wj.Shoe.soft(), v0=v0s, r_lm=ratios, c4=[1500.0], save_dt=1e-4)  # simulate's grid
+    assert res.shape == (2, 2, 1) and list(res.grid) == ["v0", "r_lm", "c4"]
+    assert res.metrics.impact_peak.shape == (2, 2, 1) and isinstance(res.metrics, wj.Metrics)
+    total = float(body.m1 + body.m2)
+    for i, v0 in enumerate(v0s):
+        for j, r in enumerate(ratios):
+            member = wj.replace(body, m1=total * r / (1 + r), m2=total / (1 + r), c4=1500.0)
+            m, status = _single(member, wj.Shoe.soft(), v0)
+            assert status == 0 and res.status[i, j, 0] == 0
+            for name in FIELDS:
+                np.testing.assert_allclose(getattr(res.metrics, name)[i, j, 0], getattr(m, name), rtol=1e-12)
+    # r_lm = m1/m2 moves mass between m1 and m2: a heavier m1 gives a larger impact peak (section 3).
+    assert res.metrics.impact_peak[1, 1, 0] > res.metrics.impact_peak[1, 0, 0]
+
+
+def test_batch_save_grid_keeps_the_core_accuracy():
+    """The batch path saves every 0.25 ms after the 50 ms impact window: peaks must still match an
+    independent scipy DOP853 solution (1e-5 relative, 10 us) and simulate's uniform 0.1 ms grid."""
+    import reference as ref
+
+    cases = [(ref.TABLE1, ref.HARD, 0.6), (ref.TABLE1, ref.SOFT, 1.1)]
+    rng = np.random.default_rng(7)
+    for _ in range(2):  # random bodies and shoes, e != 1 (a kink of |v|^e at v1 = 0)
+        body = {k: v * rng.uniform(0.8, 1.2) for k, v in ref.TABLE1.items()}
+        shoe = dict(ref.HARD, b=rng.uniform(1.3, 1.6), d=rng.uniform(0.65, 0.85), e=rng.uniform(0.9, 1.15))
+        cases.append((body, shoe, rng.uniform(0.3, 1.0)))
+    stack = lambda key, k: np.array([c[key][k] for c in cases])  # noqa: E731
+    bodies = wj.Body(**{k: stack(0, k) for k in wj.Body.FIELDS})
+    shoes = wj.Shoe(**{k: stack(1, k) for k in wj.Shoe.FIELDS})
+    v0s = np.array([c[2] for c in cases])
+    batch = wj.simulate_batch(bodies, shoes, v0s, chunk_size=CHUNK)
+    uniform = wj.simulate_batch(bodies, shoes, v0s, save_dt=1e-4, chunk_size=CHUNK)
+    assert np.all(batch.status == 0)
+    for i, (body, shoe, v0) in enumerate(cases):
+        expected = ref.metrics(body=body, shoe=shoe, v0=v0)
+        for peak, time_ in (("impact_peak", "impact_time"), ("active_peak", "active_time")):
+            got = getattr(batch.metrics, peak)[i]
+            assert got == pytest.approx(expected[peak], rel=1e-5), (i, peak)
+            assert abs(getattr(batch.metrics, time_)[i] - expected[time_]) < 10e-6, (i, time_)
+            assert got == pytest.approx(getattr(uniform.metrics, peak)[i], rel=1e-7), (i, peak)
+
+
+def test_csv_round_trip(tmp_path):
+    res = wj.sweep(wj.Body(), wj.Shoe.hard(), k2=[4e3, 8e3], v0=[0.3, 0.6, 1.0], chunk_size=CHUNK)
+    path = tmp_path / "sweep.csv"
+    res.to_csv(path)
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 6
+    points = res.points()
+    for flat, row in enumerate(rows):
+        idx = np.unravel_index(flat, res.shape)
+        assert float(row["k2"]) == points["k2"][idx] and float(row["v0"]) == points["v0"][idx]
+        for name, key in wj.METRIC_KEYS.items():
+            value = getattr(res.metrics, name)[idx]
+            assert (row[key] == "" and np.isnan(value)) or float(row[key]) == value, key
+        assert int(row["status"]) == res.status[idx]
+        assert bool(int(row["took_off"])) == bool(res.metrics.took_off[idx])
+    assert not [p for p in tmp_path.iterdir() if p.name != "sweep.csv"]  # no temporary left behind
+
+
+def test_one_compile_per_shape_and_padded_last_chunk():
+    shoe = wj.Shoe.hard()
+    wj.sweep(wj.Body(), shoe, v0=np.linspace(0.3, 1.0, 5), chunk_size=4, save_dt=1e-4)
+    before = _sweep._TRACES["chunk"]
+    res = wj.sweep(wj.Body(c1=250.0), wj.Shoe.soft(), k3=np.linspace(8e3, 12e3, 7), chunk_size=4, save_dt=1e-4)
+    assert _sweep._TRACES["chunk"] == before, "a sweep with the same chunk shape must not retrace"
+    assert res.chunks_computed == 2 and res.status.shape == (7,)
+    m, _ = _single(wj.Body(c1=250.0, k3=12e3), wj.Shoe.soft(), 0.6)
+    np.testing.assert_allclose(res.metrics.active_peak[-1], m.active_peak, rtol=1e-12)  # the padded chunk
+
+
+def test_failing_members_are_flagged_and_the_rest_finish():
+    n = 4
+    columns = {f: np.full(n, float(getattr(wj.Body(), f))) for f in wj.Body.FIELDS}
+    columns["m1"][1] = -1.0  # invalid value: flagged, not raised
+    columns["c1"][2] = 3e7  # a very stiff leg damper: needs far more steps than max_steps allows
+    # Built by unflattening, which (unlike Body(...)) does not validate: the batch must flag it.
+    bodies = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(wj.Body()), list(columns.values()))
+    v0s = np.array([0.5, 0.6, 0.7, np.nan])  # member 3: invalid touchdown velocity
+    res = wj.simulate_batch(bodies, wj.Shoe.hard(), v0s, max_steps=400, chunk_size=CHUNK)
+    assert res.status.tolist() == [0, 1, 2, 1]
+    assert res.failures() == {"invalid input": 2, "maximum number of solver steps reached": 1}
+    for name in wj.METRIC_KEYS:
+        assert np.all(np.isnan(getattr(res.metrics, name)[1:])), name
+    assert not res.metrics.has_impact_peak[1:].any()
+    # The healthy member is untouched by its failing neighbours: equal to a batch of itself alone ...
+    alone = wj.simulate_batch(wj.Body(), wj.Shoe.hard(), np.array([0.5]), max_steps=400, chunk_size=CHUNK)
+    np.testing.assert_allclose(res.metrics.impact_peak[0], alone.metrics.impact_peak[0], rtol=1e-12)
+    # ... and to simulate within the accuracy contract (the batch samples at solver steps, not a grid).
+    m, status = _single(wj.Body(), wj.Shoe.hard(), 0.5, max_steps=400)
+    assert status == 0
+    np.testing.assert_allclose(res.metrics.impact_peak[0], m.impact_peak, rtol=1e-6)
+
+
+def test_bad_sweep_arguments_raise_one_line_errors(tmp_path):
+    with pytest.raises(ValueError, match="unknown sweep parameter 'k9'"):
+        wj.sweep(k9=[1.0])
+    with pytest.raises(ValueError, match="r_lm sets m1 and m2"):
+        wj.sweep(m1=[6.0], r_lm=[1.0])
+    with pytest.raises(ValueError, match="needs out="):
+        wj.sweep(v0=[0.5], resume=True)
+    out = tmp_path / "run"
+    v0s = [0.5, 0.6, 0.7, 0.8]
+    wj.sweep(v0=v0s, out=out, chunk_size=CHUNK)
+    with pytest.raises(ValueError, match="already holds a sweep"):
+        wj.sweep(v0=v0s, out=out, chunk_size=CHUNK)
+    with pytest.raises(ValueError, match="different sweep"):
+        wj.sweep(v0=v0s[:3] + [0.9], out=out, resume=True, chunk_size=CHUNK)
+
+
+_CHILD = textwrap.dedent(
+    """
+    import sys, time
+    import numpy as np
+    import wobblejax as wj
+    from wobblejax import _sweep
+    from wobblejax._config import enable_compilation_cache
+    enable_compilation_cache()
+    inner = _sweep._compute_chunk
+    def slow(*a, **k):  # make each chunk slow enough to be killed half way
+        time.sleep(0.4)
+        return inner(*a, **k)
+    _sweep._compute_chunk = slow
+    wj.sweep(wj.Body(), wj.Shoe.hard(), v0=np.linspace(0.2, 1.2, 32), chunk_size=4, out=sys.argv[1], progress=False)
+    """
+)
+
+
+def test_sigkill_then_resume_loses_nothing_and_recomputes_nothing(tmp_path):
+    out = tmp_path / "sweep"
+    env = dict(os.environ, JAX_ENABLE_X64="1", JAX_PLATFORMS="cpu")
+    child = subprocess.Popen([sys.executable, "-c", _CHILD, str(out)], env=env, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list(out.glob("chunk_*.npz"))) < 3 and child.poll() is None:
+        time.sleep(0.02)
+    child.send_signal(signal.SIGKILL)
+    _, err = child.communicate(timeout=60)
+    assert child.returncode == -signal.SIGKILL, err.decode()[-2000:]
+    done = sorted(out.glob("chunk_*.npz"))
+    assert 3 <= len(done) < 8, f"the kill should land half way, found {len(done)} of 8 chunks"
+    stamps = {p.name: p.stat().st_mtime_ns for p in done}
+
+    res = wj.sweep(wj.Body(), wj.Shoe.hard(), v0=np.linspace(0.2, 1.2, 32), chunk_size=4, out=out, resume=True)
+    assert res.chunks_loaded == len(done) and res.chunks_computed == 8 - len(done)
+    assert {p.name: p.stat().st_mtime_ns for p in done} == stamps, "finished chunks must not be rewritten"
+    fresh = wj.sweep(wj.Body(), wj.Shoe.hard(), v0=np.linspace(0.2, 1.2, 32), chunk_size=4)
+    for name in FIELDS + ["status"]:
+        a = res.status if name == "status" else getattr(res.metrics, name)
+        b = fresh.status if name == "status" else getattr(fresh.metrics, name)
+        np.testing.assert_array_equal(a, b, err_msg=name)
+    again = wj.sweep(wj.Body(), wj.Shoe.hard(), v0=np.linspace(0.2, 1.2, 32), chunk_size=4, out=out, resume=True)
+    assert again.chunks_computed == 0 and again.chunks_loaded == 8
+
+
+def test_cli_sweep_writes_csv_and_plot(tmp_path, capsys):
+    csv_path, png = tmp_path / "s.csv", tmp_path / "s.png"
+    argv = ["sweep", "v0=0.4:0.8:3", "k1=5e3,7e3", "--shoe", "soft", "--chunk-size", str(CHUNK)]
+    rc = cli_main(argv + ["--csv", str(csv_path), "--plot", str(png)])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "6 grid points (3x2); all ok" in text
+    with open(csv_path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    pairs = np.array([(float(r["v0"]), float(r["k1"])) for r in rows][:3])
+    np.testing.assert_allclose(pairs, [(0.4, 5e3), (0.4, 7e3), (0.6, 5e3)], rtol=1e-15)
+    assert png.stat().st_size > 10_000
+    api = wj.sweep(wj.Body(), wj.Shoe.soft(), v0=np.array([0.4, 0.6, 0.8]), k1=[5e3, 7e3], chunk_size=CHUNK)
+    assert float(rows[-1]["impact_peak_N"]) == pytest.approx(float(api.metrics.impact_peak[-1, -1]), rel=1e-12)
+    m, _ = _single(wj.Body(k1=7e3), wj.Shoe.soft(), 0.8)
+    assert float(rows[-1]["impact_peak_N"]) == pytest.approx(float(m.impact_peak), rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["sweep", "v0=1:2"], "start:stop:count"),
+        (["sweep", "m1=-1,6"], "m1 must be finite and > 0"),
+        (["sweep", "q=1,2"], "unknown sweep parameter 'q'"),
+        (["sweep", "v0=0.5", "--resume"], "--resume needs --out"),
+    ],
+)
+def test_cli_sweep_bad_input(argv, message, capsys, tmp_path):
+    assert cli_main(argv + ["--csv", str(tmp_path / "x.csv")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert not list(tmp_path.iterdir())

@@ -1,0 +1,115 @@
+"""``wobblejax fit-body``: fit Body fields (and optionally v0) to a measured vertical GRF curve."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._identify import FITTABLE, UNITS, fit_body
+from ._common import UserError, add_model_arguments, atomic_path, finite_float, model_from_args, print_json
+
+NAME = "fit-body"
+HELP = "fit body parameters (and optionally v0) to a vertical GRF curve (CSV or C3D), with identifiability"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("file", help="GRF curve: CSV (time_s, force_N | force_kN | force_BW) or a C3D force-plate file")
+    add_model_arguments(parser, t1=False)
+    names = ",".join(FITTABLE)
+    parser.add_argument(
+        "--free", default="k1,c1,k2,c2", help=f"comma-separated names to fit (default k1,c1,k2,c2; any of {names})"
+    )
+    parser.add_argument("--fit-v0", action="store_true", help="also fit the touchdown velocity v0 (m/s)")
+    parser.add_argument("--body-mass", type=finite_float("--body-mass"), help="body mass (kg), for force_BW columns")
+    parser.add_argument("--plate", type=int, default=1, help="C3D force platform, 1-based (default 1)")
+    parser.add_argument("--threshold", type=finite_float("--threshold"),
+                        help="contact threshold (N): keep the first stance phase and re-time it from touchdown "
+                             "(default: 20 N for C3D; CSV times are taken as time since touchdown)")  # fmt: skip
+    parser.add_argument("--starts", type=int, default=4, help="number of starts of the multi-start fit (4)")
+    parser.add_argument("--json", action="store_true", help="print the fit as one JSON object")
+    parser.add_argument("--plot", metavar="PNG", help="write a plot of data and fitted GRF")
+
+
+def _read(args):
+    path = str(args.file)
+    if path.lower().endswith(".c3d"):
+        from .._c3d import read_grf_c3d, trim_to_contact
+
+        try:
+            ts, force = read_grf_c3d(path, plate=args.plate)[:2]
+        except ImportError as err:
+            raise UserError(str(err)) from None
+        return trim_to_contact(ts, force, threshold=20.0 if args.threshold is None else args.threshold)
+    from .._io import read_grf_csv
+
+    curve = read_grf_csv(path, body_mass=args.body_mass)
+    ts, force = np.asarray(curve.time, float), np.asarray(curve.force, float)
+    if args.threshold is not None:
+        from .._c3d import trim_to_contact
+
+        return trim_to_contact(ts, force, threshold=args.threshold)
+    if ts[0] < 0:
+        raise UserError(f"{path}: time starts at {ts[0]:g} s; times must be since touchdown (or give --threshold)")
+    return ts, force
+
+
+def plot_fit(fit, path, title: str) -> None:
+    from .._plot import _pyplot
+
+    plt = _pyplot()
+    fig, (ax, ax_r) = plt.subplots(2, 1, figsize=(7, 5.2), sharex=True, height_ratios=(3, 1), layout="constrained")
+    t_ms = fit.ts * 1e3
+    ax.plot(t_ms, fit.grf, ".", ms=3, color="0.45", label="measured")
+    ax.plot(t_ms, fit.model_grf, "-", color="C3", lw=1.6, label=f"fitted model (RMSE {fit.rmse:.1f} N)")
+    ax.set_ylabel("vertical GRF (N)")
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(frameon=False, fontsize=8)
+    ax_r.plot(t_ms, fit.model_grf - fit.grf, "-", color="C0", lw=1)
+    ax_r.axhline(0, color="k", lw=0.6)
+    ax_r.set_xlabel("time since touchdown (ms)")
+    ax_r.set_ylabel("model - data (N)")
+    ax_r.grid(alpha=0.3)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=130, format="png")
+    plt.close(fig)
+
+
+def run(args) -> int:
+    free = tuple(n.strip() for n in args.free.split(",") if n.strip())
+    if not free:
+        raise UserError("--free needs at least one parameter name")
+    unknown = [n for n in free if n not in FITTABLE]
+    if unknown:
+        raise UserError(f"--free: unknown parameter {unknown[0]!r} (known: {', '.join(FITTABLE)})")
+    if args.starts < 1:
+        raise UserError(f"--starts must be >= 1, got {args.starts}")
+    if args.body_mass is not None and not args.body_mass > 0:
+        raise UserError(f"--body-mass must be > 0 kg, got {args.body_mass:g}")
+    body, shoe = model_from_args(args)
+    ts, force = _read(args)
+    fit = fit_body(ts, force, shoe, free=free, body=body, v0=args.v0, fit_v0=args.fit_v0, starts=args.starts)
+    if args.plot:
+        shown = ", ".join(f"{n} = {fit.values[n]:.4g} {UNITS[n]}".rstrip() for n in fit.names)
+        plot_fit(fit, args.plot, f"fit-body {args.file} ({args.shoe} shoe)\n{shown}")
+    if args.json:
+        print_json(fit.to_dict())
+        return 0
+    print(f"{'parameter':10s} {'value':>12s} {'95% interval':>27s}  unit")
+    for n in fit.names:
+        lo, hi = fit.ci95[n]
+        interval = f"[{lo:.5g}, {hi:.5g}]" if math.isfinite(lo) and math.isfinite(hi) else "not identifiable"
+        print(f"{n:10s} {fit.values[n]:12.5g} {interval:>27s}  {UNITS[n]}")
+    print(f"RMS residual {fit.rmse:.3g} N over {fit.result.n_obs} samples; {fit.result.iterations} iterations, "
+          f"{fit.result.reason}")  # fmt: skip
+    ident = fit.identifiability()
+    eig = ", ".join(f"{x:.3g}" for x in ident["fisher_eigenvalues"])
+    print(f"Fisher information eigenvalues (log coordinates): {eig}")
+    weakest = sorted(ident["weakest_direction"].items(), key=lambda kv: -abs(kv[1]))
+    print("least determined combination: " + " ".join(f"{w:+.2f} log {n}" for n, w in weakest if abs(w) >= 0.05))
+    for note in fit.structural:
+        print(f"note: {note}")
+    for warning in fit.warnings:
+        print(f"warning: {warning}")
+    return 0

@@ -1,0 +1,118 @@
+"""``wobblejax pendulum``: one simulated pendulum impact test, its summary, CSV and plot."""
+
+from __future__ import annotations
+
+import csv
+
+from .._params import Shoe
+from ._common import UserError, atomic_path, finite_float, parse_assignments, print_json
+
+NAME = "pendulum"
+HELP = "simulate a pendulum impact test on a shoe (force-deformation curve, as in Table 2's source)"
+
+
+def add_arguments(parser) -> None:
+    from .._pendulum import DEFAULT_MASS, DEFAULT_SAVE_DT, DEFAULT_V0
+
+    parser.add_argument("--shoe", choices=("soft", "hard"), default="hard", help="Table 2 shoe (default: hard)")
+    parser.add_argument(
+        "--set", metavar="NAME=VALUE", action="append", default=[], help="change one shoe parameter (a..e); repeatable"
+    )
+    parser.add_argument(
+        "--mass", type=finite_float("--mass"), default=DEFAULT_MASS, help=f"striking mass, kg ({DEFAULT_MASS:g})"
+    )
+    parser.add_argument(
+        "--v0", type=finite_float("--v0"), default=DEFAULT_V0, help=f"impact velocity, m/s ({DEFAULT_V0:g})"
+    )
+    parser.add_argument("--area", type=finite_float("--area"), default=1.0, help="contact-area factor A_c (1)")
+    parser.add_argument(
+        "--save-dt", type=finite_float("--save-dt"), default=DEFAULT_SAVE_DT, help="sample spacing, s (0.0001)"
+    )
+    parser.add_argument(
+        "--noise", type=finite_float("--noise"), default=0.0,
+        help="Gaussian force noise in the CSV and plot, as a fraction of the peak force (e.g. 0.01)",
+    )  # fmt: skip
+    parser.add_argument("--seed", type=int, default=0, help="seed of the noise (0)")
+    parser.add_argument(
+        "--csv", metavar="PATH", help="write the in-contact samples: time_s, deformation_m, velocity_m_s, force_N"
+    )
+    parser.add_argument("--no-velocity", action="store_true", help="leave the velocity column out of the CSV")
+    parser.add_argument("--plot", metavar="PNG", help="write force against deformation and time")
+    parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+
+
+def shoe_from_args(args) -> Shoe:
+    changes = parse_assignments(args.set)
+    unknown = [n for n in changes if n not in Shoe.FIELDS]
+    if unknown:
+        raise UserError(f"--set: unknown shoe parameter {unknown[0]!r} (known: {', '.join(Shoe.FIELDS)})")
+    base = Shoe.soft() if args.shoe == "soft" else Shoe.hard()
+    values = {n: float(getattr(base, n)) for n in Shoe.FIELDS}
+    values.update(changes)
+    return Shoe(**values)
+
+
+def run(args) -> int:
+    from .._io import PendulumCurve
+    from .._pendulum import pendulum
+
+    if args.noise < 0:
+        raise UserError(f"--noise must be >= 0, got {args.noise:g}")
+    for option, value in (("--mass", args.mass), ("--v0", args.v0), ("--area", args.area), ("--save-dt", args.save_dt)):
+        if value <= 0:
+            raise UserError(f"{option} must be > 0, got {value:g}")
+    shoe = shoe_from_args(args)
+    result = pendulum(shoe, args.mass, args.v0, area=args.area, save_dt=args.save_dt)
+    if not bool(result.separated):
+        raise UserError("the mass did not leave the shoe within the simulated window")
+    curve = PendulumCurve.from_run(result, noise=args.noise, seed=args.seed)
+    summary = {
+        "peak_force_N": float(result.peak_force),
+        "max_deformation_m": float(result.max_deformation),
+        "contact_time_s": float(result.contact_time),
+        "separation_velocity_m_s": float(result.separation_velocity),
+        "restitution": float(result.restitution),
+        "energy_absorbed_J": float(result.energy_absorbed),
+        "samples": int(len(curve.time)),
+        "mass_kg": args.mass,
+        "v0_m_s": args.v0,
+        "shoe": {n: float(getattr(shoe, n)) for n in Shoe.FIELDS},
+    }
+    if args.csv:
+        header = ["time_s", "deformation_m"] + ([] if args.no_velocity else ["velocity_m_s"]) + ["force_N"]
+        with atomic_path(args.csv) as tmp, open(tmp, "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(header)
+            for i in range(len(curve.time)):
+                row = [f"{curve.time[i]:.7f}", f"{curve.deformation[i]:.9e}"]
+                if not args.no_velocity:
+                    row.append(f"{curve.velocity[i]:.9e}")
+                row.append(f"{curve.force[i]:.6f}")
+                writer.writerow(row)
+    if args.plot:
+        from .._plot_pendulum import plot_pendulum
+
+        fig = plot_pendulum(
+            [result],
+            [f"{args.shoe} shoe, M = {args.mass:g} kg, v0 = {args.v0:g} m/s"],
+            title="Simulated pendulum impact",
+            noisy_forces=[curve.force] if args.noise else None,
+        )
+        with atomic_path(args.plot) as tmp:
+            fig.savefig(tmp, dpi=130, format="png")
+    if args.json:
+        print_json(summary)
+    else:
+        rows = [
+            ("peak force", summary["peak_force_N"], "N"),
+            ("max deformation", summary["max_deformation_m"] * 1e3, "mm"),
+            ("contact time", summary["contact_time_s"] * 1e3, "ms"),
+            ("separation velocity", summary["separation_velocity_m_s"], "m/s"),
+            ("restitution", summary["restitution"], ""),
+            ("energy absorbed", summary["energy_absorbed_J"], "J"),
+        ]
+        for label, value, unit in rows:
+            print(f"{label:22s} {value:10.4g} {unit}")
+        if args.csv:
+            print(f"wrote {summary['samples']} samples to {args.csv}")
+    return 0

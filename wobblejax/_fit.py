@@ -1,0 +1,1038 @@
+"""Nonlinear least squares with honest intervals: one generic loop for every fit in wobblejax.
+
+:func:`fit` is deliberately not tied to the shoe. It minimises ``0.5 * sum(r**2)`` for any
+residual function ``r = residuals(params, data)``: the shoe fit (:func:`wobblejax.fit_shoe`,
+pendulum curves) and the body fit (a GRF curve) are thin wrappers that only supply a residual
+function, a start, and a parametrisation.
+
+How a fit runs
+--------------
+1. **Parametrisation.** Each free parameter ``theta`` is optimised as an unconstrained ``u``
+   through a smooth monotone map (``transforms``): ``"log"`` (``theta = exp(u)``, positive scales:
+   a step in u is a relative change, so a spring of 10 kN/m and an exponent of 1.4 are on the same
+   footing), ``"identity"``, ``"interval:lo:hi"`` (``theta = lo + (hi - lo) * sigmoid(u)``, e.g. the
+   contact-law exponents in (0, 4]) or ``"lower:lo"`` (``theta = lo + exp(u)``). Parameters stay
+   physical at every step, and the problem is far better conditioned than in raw units.
+2. **Optimiser.** Levenberg-Marquardt by default (``method="lm"``): the Jacobian of the residuals
+   comes from ``jax.jacfwd`` (forward mode: P tangents for P parameters, cheap for the handful of
+   parameters here), the step solves ``(J^T J + lambda D) s = -J^T r`` with Marquardt's scaling D,
+   and the damping lambda follows Nielsen's gain-ratio rule. The step is an optax
+   :class:`~optax.GradientTransformationExtraArgs` (:func:`levenberg_marquardt`), so any other optax
+   optimiser drops in: ``method="lbfgs"`` is ``optax.lbfgs()`` with its zoom linesearch, and
+   ``method=<an optax transformation>`` runs that one (e.g. ``optax.adam(1e-2)`` with a large
+   ``max_iter``). LM converges in tens of iterations (quadratically near the optimum); L-BFGS
+   needs more, and more function evaluations per iteration.
+3. **Multi-start.** ``starts=S`` runs the loop from the given start and S-1 random perturbations of
+   it (in u, scale ``spread``), one after another through the same compiled loop (which does not
+   depend on S); the best (lowest cost) wins. Starts race: one still ``abandon`` times worse than
+   the best converged start after ``screen`` steps is dropped, so a poor start costs a few
+   iterations, not a hundred; one that comes within ``merge`` standard deviations of the best
+   optimum so far is stopped there, since it is heading for the same minimum. ``starts`` can also
+   be an explicit list of start dicts.
+4. **Uncertainty.** At the optimum, the Gauss-Newton (Laplace) covariance in u is
+   ``s^2 (J^T J)^-1`` with ``s^2 = sum(r^2) / (n_obs - P)``, the residual variance. The 95%
+   interval is ``u +- 1.96 sd`` mapped through the transform (so it is asymmetric for log
+   parameters and never leaves the allowed range); the covariance of ``theta`` is its first-order
+   (delta-method) image. The correlation matrix is the same in u and theta. The Fisher information
+   ``J^T J / s^2`` (in u) is eigen-decomposed: tiny eigenvalues are directions the data cannot pin
+   down, and their eigenvectors name the parameter combination. Directions with eigenvalue below
+   ``rcond * max`` count as unidentifiable: the variances they touch are infinite.
+
+Writing a residual function
+---------------------------
+``residuals(params, data) -> (N,) array``, where ``params`` maps every name (free and fixed) to a
+scalar array and ``data`` is a pytree of arrays passed through, never closed over: the compiled
+fit is cached on the function object (define it at module level), so a second fit with new data
+of the same shapes does not recompile. It must be forward-mode differentiable: for diffrax pass
+``adjoint=diffrax.ForwardMode()``, and use ``throw=False`` so that a failed solve gives NaN
+(a rejected step) rather than an exception. Return weighted residuals ``w * (model - data)``;
+padded entries (for ragged data) return 0 and are excluded with ``n_obs``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, NamedTuple
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+Z95 = 1.959963984540054  # two-sided 95% normal quantile
+
+#: Why a start stopped (``FitResult.reason``, and per start in ``FitResult.starts``).
+REASONS = {
+    0: "running",
+    1: "gradient orthogonal to the residuals (gtol)",
+    2: "relative cost reduction below ftol",
+    3: "step below xtol",
+    4: "no further decrease possible (converged to numerical precision)",
+    5: "maximum number of iterations reached",
+    6: "residuals not finite at the start",
+    7: "abandoned: still far worse than an earlier start",
+    8: "merged: reached the basin of an earlier start's optimum",
+}
+_CONVERGED_CODES = (1, 2, 3, 4)
+
+
+# --------------------------------------------------------------------------- transforms
+
+
+class Transform(NamedTuple):
+    """A smooth monotone map from an unconstrained u to a parameter theta (hashable, static)."""
+
+    kind: str  # "identity" | "log" | "interval" | "lower"
+    lo: float = -math.inf
+    hi: float = math.inf
+
+    def forward(self, u):
+        """theta from u (works on numpy and jax arrays)."""
+        xp = jnp if isinstance(u, jax.Array) else np
+        if self.kind == "identity":
+            return u
+        if self.kind == "log":
+            return xp.exp(u)
+        if self.kind == "lower":
+            return self.lo + xp.exp(u)
+        return self.lo + (self.hi - self.lo) / (1.0 + xp.exp(-u))
+
+    def inverse(self, theta: float) -> float:
+        """u from theta; raises ValueError outside the allowed range."""
+        theta = float(theta)
+        if not math.isfinite(theta):
+            raise ValueError(f"start value must be finite, got {theta!r}")
+        if self.kind == "identity":
+            return theta
+        if self.kind == "log":
+            if theta <= 0:
+                raise ValueError(f"start value must be > 0 for a log parameter, got {theta!r}")
+            return math.log(theta)
+        if self.kind == "lower":
+            if theta <= self.lo:
+                raise ValueError(f"start value must be > {self.lo:g}, got {theta!r}")
+            return math.log(theta - self.lo)
+        if not self.lo < theta < self.hi:
+            raise ValueError(f"start value must be inside ({self.lo:g}, {self.hi:g}), got {theta!r}")
+        p = (theta - self.lo) / (self.hi - self.lo)
+        return math.log(p) - math.log1p(-p)
+
+    def derivative(self, u):
+        """d theta / d u."""
+        if self.kind == "identity":
+            return np.ones_like(u)
+        if self.kind in ("log", "lower"):
+            return np.exp(u)
+        s = 1.0 / (1.0 + np.exp(-u))
+        return (self.hi - self.lo) * s * (1.0 - s)
+
+    def default_spread(self, theta: float) -> float:
+        """Scale (in u) of the random multi-start perturbations."""
+        if self.kind == "identity":
+            return 0.2 * max(abs(theta), 1e-3)
+        return 0.5
+
+    def __str__(self) -> str:
+        if self.kind == "interval":
+            return f"interval:{self.lo:g}:{self.hi:g}"
+        if self.kind == "lower":
+            return f"lower:{self.lo:g}"
+        return self.kind
+
+
+def parse_transform(spec) -> Transform:
+    """``"identity"``, ``"log"``, ``"interval:lo:hi"``, ``"lower:lo"``, a tuple such as
+    ``("interval", 0, 4)``, or a :class:`Transform`."""
+    if isinstance(spec, Transform):
+        return spec
+    if isinstance(spec, str):
+        parts = spec.split(":")
+    elif isinstance(spec, (tuple, list)) and spec:
+        parts = [str(p) for p in spec]
+    else:
+        raise ValueError(f"unknown transform {spec!r}")
+    kind, rest = parts[0].strip().lower(), parts[1:]
+    try:
+        bounds = [float(p) for p in rest]
+    except ValueError:
+        raise ValueError(f"transform {spec!r}: bounds must be numbers") from None
+    if kind in ("identity", "log") and not bounds:
+        return Transform(kind)
+    if kind == "lower" and len(bounds) == 1 and math.isfinite(bounds[0]):
+        return Transform("lower", bounds[0])
+    if kind == "interval" and len(bounds) == 2 and all(map(math.isfinite, bounds)) and bounds[0] < bounds[1]:
+        return Transform("interval", bounds[0], bounds[1])
+    raise ValueError(
+        f"unknown transform {spec!r} (use 'identity', 'log', 'interval:lo:hi' with lo < hi, or 'lower:lo')"
+    )
+
+
+# --------------------------------------------------------------------------- the LM step, as optax
+
+
+class LevenbergMarquardtState(NamedTuple):
+    damping: jax.Array  # lambda, relative to the scaled J^T J (dimensionless)
+    nu: jax.Array  # growth factor of lambda after a rejected trial
+    accepted: jax.Array  # whether the last update found a decrease
+    value: jax.Array  # cost at the updated parameters (the old cost if not accepted)
+    trials: jax.Array  # value_fn calls in the last update
+
+
+def levenberg_marquardt(
+    initial_damping: float = 1e-3,
+    *,
+    max_step: float = 1.0,
+    max_trials: int = 20,
+    min_damping: float = 1e-15,
+    max_damping: float = 1e15,
+) -> optax.GradientTransformationExtraArgs:
+    """A Levenberg-Marquardt step as an optax transformation (flat parameter vector).
+
+    ``update(grad, state, params, *, residuals, jacobian, value_fn)`` takes the residuals r and
+    their Jacobian J at ``params``, tries damped Gauss-Newton steps ``(J^T J + lambda D) s = -J^T r``
+    (D = diag(J^T J), Marquardt's scale invariance) with growing lambda until ``value_fn`` (the
+    cost ``0.5 |r|^2``) decreases by a useful fraction of the predicted decrease, and returns that
+    step (zeros if none is found within ``max_trials``; ``state.accepted`` says so). Lambda then
+    shrinks by Nielsen's rule ``max(1/3, 1 - (2 rho - 1)^3)``, rho the gain ratio.
+
+    ``max_step`` caps every component of a step (in the unconstrained coordinates: 1.0 is a factor
+    e for a log parameter). Gauss-Newton steps along an ill-determined direction can otherwise be
+    huge, and a pendulum with a 1e40 N/m^b spring has a spike of force between the samples, a
+    spurious "fit" with a zero Jacobian.
+    """
+
+    def init_fn(params):
+        del params
+        return LevenbergMarquardtState(
+            damping=jnp.asarray(initial_damping, jnp.float64),
+            nu=jnp.asarray(2.0, jnp.float64),
+            accepted=jnp.asarray(True),
+            value=jnp.asarray(jnp.inf, jnp.float64),
+            trials=jnp.asarray(0),
+        )
+
+    def update_fn(updates, state, params, *, residuals, jacobian, value_fn, **extra_args):
+        del updates, extra_args  # the gradient J^T r is formed from J and r
+        r, jac = residuals, jacobian
+        cost = 0.5 * jnp.sum(r**2)
+        grad = jac.T @ r
+        hess = jac.T @ jac
+        diag = jnp.diag(hess)
+        scale = jnp.sqrt(jnp.maximum(diag, 1e-12 * jnp.max(diag) + 1e-300))
+        hs = hess / jnp.outer(scale, scale)
+        gs = grad / scale
+        w, vecs = jnp.linalg.eigh(hs)
+        w = jnp.maximum(w, 0.0)
+        proj = vecs.T @ gs
+
+        def trial(carry):
+            lam, nu, k, _, _, _ = carry
+            step = -(vecs @ (proj / (w + lam))) / scale
+            step = step * jnp.minimum(1.0, max_step / jnp.maximum(jnp.max(jnp.abs(step)), 1e-300))
+            new = value_fn(params + step)
+            predicted = -(grad @ step + 0.5 * step @ hess @ step)
+            rho = (cost - new) / predicted
+            ok = jnp.isfinite(new) & (predicted > 0) & (rho > 1e-4)
+            shrink = jnp.maximum(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+            lam_next = jnp.where(
+                ok, jnp.clip(lam * shrink, min_damping, max_damping), jnp.minimum(lam * nu, max_damping)
+            )
+            nu_next = jnp.where(ok, 2.0, 2.0 * nu)
+            return lam_next, nu_next, k + 1, ok, step, jnp.where(ok, new, cost)
+
+        def keep_trying(carry):
+            lam, _, k, ok, _, _ = carry
+            return ~ok & (k < max_trials) & (lam < max_damping)
+
+        init = (state.damping, jnp.asarray(2.0), jnp.asarray(0), jnp.asarray(False), jnp.zeros_like(params), cost)
+        lam, nu, k, ok, step, new = jax.lax.while_loop(keep_trying, trial, init)
+        step = jnp.where(ok, step, 0.0)
+        return step, LevenbergMarquardtState(damping=lam, nu=nu, accepted=ok, value=new, trials=k)
+
+    return optax.GradientTransformationExtraArgs(init_fn, update_fn)
+
+
+# --------------------------------------------------------------------------- the compiled loop
+
+
+class _Config(NamedTuple):
+    """Static settings of the compiled loop (hashable)."""
+
+    names: tuple[str, ...]
+    fixed_names: tuple[str, ...]
+    transforms: tuple[Transform, ...]
+    method: Any  # "lm", "lbfgs", or an optax GradientTransformation
+    max_iter: int
+
+
+def _params(u, fixed, cfg: _Config) -> dict[str, jax.Array]:
+    out = {n: t.forward(u[i]) for i, (n, t) in enumerate(zip(cfg.names, cfg.transforms, strict=True))}
+    out.update({n: fixed[i] for i, n in enumerate(cfg.fixed_names)})
+    return out
+
+
+def _residual_fn(residuals, cfg, fixed, data):
+    def resid(u):
+        r = jnp.ravel(residuals(_params(u, fixed, cfg), data))
+        return r
+
+    return resid
+
+
+def _value_and_jacobian(resid):
+    def fn(u):
+        jac, r = jax.jacfwd(lambda v: (lambda out: (out, out))(resid(v)), has_aux=True)(u)
+        return r, jac
+
+    return fn
+
+
+def _safe_cost(r):
+    c = 0.5 * jnp.sum(r**2)
+    return jnp.where(jnp.isfinite(c), c, jnp.inf)
+
+
+def _cos_angle(r, jac):
+    """MINPACK's gtol measure: max_i |J_i . r| / (|J_i| |r|), in [0, 1]."""
+    num = jnp.abs(jac.T @ r)
+    den = jnp.linalg.norm(jac, axis=0) * jnp.linalg.norm(r)
+    return jnp.max(jnp.where(den > 0, num / jnp.where(den > 0, den, 1.0), 0.0))
+
+
+def _make_optimizer(method):
+    if isinstance(method, str):
+        if method == "lm":
+            return levenberg_marquardt()
+        if method == "lbfgs":
+            return optax.lbfgs()
+        raise ValueError(f"unknown method {method!r} (use 'lm', 'lbfgs' or an optax transformation)")
+    return method
+
+
+def _solve_one(u0, fixed, data, tols, ref_u, ref_info, *, residuals, cfg: _Config):
+    """One start, under lax.while_loop. Returns (u, r, J, cost, accepted steps, residual evaluations, reason).
+
+    Each pass evaluates the residuals and Jacobian at the candidate point (the start on the first
+    pass), accepts it if the cost did not rise, runs the convergence tests, and asks the optimiser
+    for the next candidate. One Jacobian evaluation per pass, and the final r and J come out of the
+    loop, so the compiled program holds a single copy of the (expensive) Jacobian code.
+    """
+    ftol, xtol, gtol, abandon_cost, screen, merge = (tols[i] for i in range(6))
+    resid = _residual_fn(residuals, cfg, fixed, data)
+    value_and_jac = _value_and_jacobian(resid)
+    optimizer = _make_optimizer(cfg.method)
+    is_lm = isinstance(cfg.method, str) and cfg.method == "lm"
+
+    def cost_fn(u):
+        return _safe_cost(resid(u))
+
+    if not is_lm:
+        # optax's linesearch differentiates value_fn in reverse mode; give it the forward-mode
+        # gradient J^T r (P tangents), so residuals only ever need forward-mode autodiff.
+        @jax.custom_vjp
+        def cost_fn(u):  # noqa: F811
+            return _safe_cost(resid(u))
+
+        def fwd(u):
+            r, jac = value_and_jac(u)
+            return _safe_cost(r), jac.T @ r
+
+        def bwd(g, ct):
+            return (ct * g,)
+
+        cost_fn.defvjp(fwd, bwd)
+
+    n_res = jax.eval_shape(resid, u0).shape[0]
+    p = u0.shape[0]
+    state0 = dict(
+        u=u0,
+        r=jnp.zeros(n_res),
+        jac=jnp.zeros((n_res, p)),
+        cost=jnp.asarray(jnp.inf),
+        cand=u0,
+        opt_state=optimizer.init(u0),
+        passes=jnp.asarray(0),
+        steps=jnp.asarray(0),
+        nfev=jnp.asarray(0),
+        found=jnp.asarray(True),  # the optimiser proposed a decreasing candidate
+        reason=jnp.asarray(0),
+    )
+
+    def cond(s):
+        return s["reason"] == 0
+
+    def body(s):
+        first = s["passes"] == 0
+        r_c, j_c = value_and_jac(s["cand"])
+        c_c = _safe_cost(r_c)
+        accept = jnp.isfinite(c_c) & (first | (s["found"] & (c_c <= s["cost"])))
+        u = jnp.where(accept, s["cand"], s["u"])
+        r = jnp.where(accept, r_c, s["r"])
+        jac = jnp.where(accept, j_c, s["jac"])
+        cost = jnp.where(accept, c_c, s["cost"])
+        moved = accept & ~first
+        small_gain = moved & (s["cost"] - c_c <= ftol * s["cost"])
+        small_step = moved & (jnp.linalg.norm(s["cand"] - s["u"]) <= xtol * (xtol + jnp.linalg.norm(s["u"])))
+        orthogonal = accept & (_cos_angle(r, jac) <= gtol)
+        passes = s["passes"] + 1
+        steps = s["steps"] + moved.astype(passes.dtype)
+        reason = jnp.where(
+            first & ~accept,
+            6,
+            jnp.where(
+                orthogonal,
+                1,
+                jnp.where(
+                    small_gain,
+                    2,
+                    jnp.where(small_step, 3, jnp.where(~accept, 4, jnp.where(steps >= cfg.max_iter, 5, 0))),
+                ),
+            ),
+        )
+        grad = jac.T @ r
+        if is_lm:
+            step, opt_state = optimizer.update(grad, s["opt_state"], u, residuals=r, jacobian=jac, value_fn=cost_fn)
+            found = opt_state.accepted
+            nfev = s["nfev"] + 1 + opt_state.trials
+        else:
+            step, opt_state = optimizer.update(grad, s["opt_state"], u, value=cost, grad=grad, value_fn=cost_fn)
+            found = jnp.asarray(True)
+            nfev = s["nfev"] + 1
+        # An LM update that found no decrease means no further progress is possible.
+        reason = jnp.where((reason == 0) & ~found, 4, reason)
+        # Racing: a start still far worse than the best finished one after `screen` steps is dropped.
+        reason = jnp.where((reason == 0) & (steps >= screen) & (cost > abandon_cost), 7, reason)
+        # Merging: a start that has come within `merge` standard deviations (in the Fisher metric)
+        # of an earlier start's optimum is heading for the same minimum; no need to finish it.
+        du = u - ref_u
+        reason = jnp.where((reason == 0) & (steps >= 1) & (du @ ref_info @ du < merge**2), 8, reason)
+        return dict(
+            u=u,
+            r=r,
+            jac=jac,
+            cost=cost,
+            cand=optax.apply_updates(u, step),
+            opt_state=opt_state,
+            passes=passes,
+            steps=steps,
+            nfev=nfev,
+            found=found,
+            reason=reason,
+        )
+
+    out = jax.lax.while_loop(cond, body, state0)
+    return out["u"], out["r"], out["jac"], out["cost"], out["steps"], out["nfev"], out["reason"]
+
+
+@eqx.filter_jit
+def _run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg: _Config):
+    return _solve_one(u0, fixed, data, tols, ref_u, ref_info, residuals=residuals, cfg=cfg)
+
+
+# --------------------------------------------------------------------------- results
+
+
+@dataclasses.dataclass(frozen=True)
+class FitResult:
+    """The outcome of :func:`fit`; all numbers are plain floats / numpy arrays.
+
+    Attributes:
+        names: the free parameters, in order (rows/columns of the matrices).
+        values: best-fit value of each free parameter.
+        ci95: 95% Laplace interval ``(low, high)`` of each free parameter (through its transform).
+        stderr: first-order standard error of each free parameter (delta method).
+        covariance: covariance of the free parameters (theta units), shape (P, P).
+        covariance_u: covariance in the unconstrained (optimised) coordinates.
+        correlation: correlation matrix (P, P) (the same in u and theta).
+        fixed: the fixed parameters and their values.
+        transforms: the parametrisation of each free parameter.
+        rmse: root mean square residual, ``sqrt(sum(r^2) / n_obs)`` (residual units).
+        residual_sd: ``s = sqrt(sum(r^2) / (n_obs - P))``, the noise estimate behind the intervals.
+        cost: ``0.5 * sum(r^2)`` at the optimum.
+        residuals: the residual vector at the optimum.
+        n_obs, dof: observations and degrees of freedom (``n_obs - P``).
+        iterations, function_evaluations: of the best start.
+        converged: whether the best start stopped on a convergence test; ``reason`` says which.
+        wall_time_s: wall time of the whole fit, all starts, compilation included if any.
+        method: the optimiser.
+        starts: per start ``{"start", "values", "cost", "iterations", "converged", "reason"}``.
+        best_start: index of the winning start.
+        fisher_eigenvalues: eigenvalues of the Fisher information ``J^T J / s^2`` in u, ascending.
+        fisher_eigenvectors: the matching unit eigenvectors, as columns (P, P).
+        identifiable: per parameter, False if it lies in an unidentifiable direction.
+        warnings: human-readable notes (unidentifiable or poorly determined parameters, ...).
+    """
+
+    names: tuple[str, ...]
+    values: dict[str, float]
+    ci95: dict[str, tuple[float, float]]
+    stderr: dict[str, float]
+    covariance: np.ndarray
+    covariance_u: np.ndarray
+    correlation: np.ndarray
+    fixed: dict[str, float]
+    transforms: dict[str, str]
+    rmse: float
+    residual_sd: float
+    cost: float
+    residuals: np.ndarray
+    n_obs: int
+    dof: int
+    iterations: int
+    function_evaluations: int
+    converged: bool
+    reason: str
+    wall_time_s: float
+    method: str
+    starts: list[dict]
+    best_start: int
+    fisher_eigenvalues: np.ndarray
+    fisher_eigenvectors: np.ndarray
+    identifiable: dict[str, bool]
+    warnings: list[str]
+
+    def __getitem__(self, name: str) -> float:
+        return self.values[name]
+
+    @property
+    def condition_number(self) -> float:
+        """Largest over smallest Fisher eigenvalue (inf if singular)."""
+        lo, hi = float(self.fisher_eigenvalues[0]), float(self.fisher_eigenvalues[-1])
+        return hi / lo if lo > 0 else math.inf
+
+    def weakest_direction(self) -> dict[str, float]:
+        """The parameter combination (in u: log-scale for log parameters) the data pin down least:
+        the eigenvector of the smallest Fisher eigenvalue, sign fixed so its largest entry is > 0."""
+        v = np.asarray(self.fisher_eigenvectors[:, 0], float)
+        v = v * np.sign(v[np.argmax(np.abs(v))])
+        return {n: float(x) for n, x in zip(self.names, v, strict=True)}
+
+    def correlation_dict(self) -> dict[str, dict[str, float]]:
+        return {
+            a: {b: float(self.correlation[i, j]) for j, b in enumerate(self.names)} for i, a in enumerate(self.names)
+        }
+
+    def to_dict(self) -> dict:
+        """A JSON-ready summary: every free name at top level, then ci95, correlation, ..."""
+        out: dict[str, Any] = {n: self.values[n] for n in self.names}
+        out.update(
+            ci95={n: list(self.ci95[n]) for n in self.names},
+            stderr=dict(self.stderr),
+            correlation=self.correlation_dict(),
+            rmse=self.rmse,
+            residual_sd=self.residual_sd,
+            n_obs=self.n_obs,
+            dof=self.dof,
+            iterations=self.iterations,
+            function_evaluations=self.function_evaluations,
+            wall_time_s=self.wall_time_s,
+            converged=self.converged,
+            reason=self.reason,
+            method=self.method,
+            fixed=dict(self.fixed),
+            transforms=dict(self.transforms),
+            starts=[{k: s[k] for k in ("cost", "iterations", "converged", "reason")} for s in self.starts],
+            fisher={
+                "eigenvalues": [float(x) for x in self.fisher_eigenvalues],
+                "weakest_direction": self.weakest_direction(),
+                "condition_number": self.condition_number,
+            },
+            identifiable=dict(self.identifiable),
+            warnings=list(self.warnings),
+        )
+        return out
+
+
+def _laplace(u: np.ndarray, r: np.ndarray, jac: np.ndarray, transforms, n_obs: int, rcond: float):
+    p = len(u)
+    dof = max(n_obs - p, 1)
+    s2 = float(np.sum(r**2)) / dof
+    info = jac.T @ jac / max(s2, 1e-300)
+    info = 0.5 * (info + info.T)
+    lam, vecs = np.linalg.eigh(info)
+    lam_max = max(float(lam[-1]), 0.0)
+    singular = lam <= rcond * lam_max if lam_max > 0 else np.ones_like(lam, bool)
+    good = ~singular
+    cov_u = (vecs[:, good] / lam[good]) @ vecs[:, good].T
+    touched = np.zeros((p, p), bool)
+    for k in np.flatnonzero(singular):
+        outer = np.outer(vecs[:, k], vecs[:, k])
+        touched |= np.abs(outer) > 1e-10
+    cov_u = np.where(touched, np.inf, cov_u)
+    sd_u = np.sqrt(np.diag(cov_u))
+    deriv = np.array([t.derivative(ui) for t, ui in zip(transforms, u, strict=True)])
+    with np.errstate(invalid="ignore"):
+        cov_theta = cov_u * np.outer(deriv, deriv)
+        corr = cov_u / np.outer(sd_u, sd_u)
+    corr = np.where(np.isfinite(corr), corr, np.nan)
+    np.fill_diagonal(corr, 1.0)
+    return dof, math.sqrt(s2), np.maximum(lam, 0.0), vecs, cov_u, cov_theta, corr, sd_u, ~np.diag(touched)
+
+
+def fit(
+    residuals: Callable[[dict[str, jax.Array], Any], jax.Array],
+    init: Mapping[str, float],
+    data: Any = None,
+    *,
+    transforms: Mapping[str, Any] | None = None,
+    fixed: Mapping[str, float] | None = None,
+    starts: int | Sequence[Mapping[str, float]] = 4,
+    spread: Mapping[str, float] | None = None,
+    seed: int = 0,
+    method: str | optax.GradientTransformation = "lm",
+    max_iter: int = 100,
+    ftol: float = 1e-10,
+    xtol: float = 1e-10,
+    gtol: float = 1e-10,
+    n_obs: int | None = None,
+    rcond: float = 1e-12,
+    abandon: float = 10.0,
+    screen: int = 5,
+    merge: float = 1.0,
+) -> FitResult:
+    """Least-squares fit of ``residuals(params, data)`` over the parameters named in ``init``.
+
+    Args:
+        residuals: ``(params: dict[str, jax.Array], data) -> (N,) array``; see the module docstring.
+            Define it at module level: the compiled fit is cached on the function.
+        init: start value of every free parameter (physical units).
+        data: a pytree of arrays handed to ``residuals`` unchanged (numbers become arrays).
+        transforms: per free name, ``"log"``, ``"identity"``, ``"interval:lo:hi"`` or ``"lower:lo"``;
+            names left out are ``"log"`` if their start is > 0, else ``"identity"``.
+        fixed: parameters passed to ``residuals`` but not fitted (e.g. for profile likelihoods).
+        starts: number of starts (the given one plus random perturbations of it), or a list of
+            start dicts (missing names take ``init``).
+        spread: per name, the standard deviation (in u) of the random perturbations; 0.5 for
+            log/interval parameters (a factor ~1.6), 20% of the start for identity ones.
+        seed: for the perturbations.
+        method: ``"lm"`` (Levenberg-Marquardt, default), ``"lbfgs"`` (``optax.lbfgs``), or an optax
+            transformation.
+        max_iter: iteration limit per start.
+        ftol, xtol, gtol: convergence tests: relative cost reduction, relative step in u, and the
+            cosine between the residuals and any Jacobian column (MINPACK's gtol).
+        n_obs: number of real observations, if ``residuals`` pads (defaults to its length).
+        rcond: Fisher eigenvalues below ``rcond * max`` are treated as unidentifiable directions.
+        abandon, screen: racing of the starts: a start whose cost is still above ``abandon`` times
+            the best converged cost so far after ``screen`` steps is dropped (``abandon=inf``
+            runs every start to convergence).
+        merge: a start that comes within ``merge`` standard deviations of the best optimum so far
+            (``du^T F du < merge^2``, F the Fisher information there) is stopped: it is heading for
+            the same minimum (``merge=0`` runs every start to convergence).
+
+    Returns:
+        A :class:`FitResult`.
+    """
+    t_start = time.perf_counter()
+    names = tuple(init)
+    if not names:
+        raise ValueError("init must name at least one parameter")
+    fixed = dict(fixed or {})
+    overlap = set(names) & set(fixed)
+    if overlap:
+        raise ValueError(f"parameter {sorted(overlap)[0]!r} is both free and fixed")
+    transforms = dict(transforms or {})
+    unknown = set(transforms) - set(names) - set(fixed)
+    if unknown:
+        raise ValueError(f"transform given for unknown parameter {sorted(unknown)[0]!r}")
+    tfs = []
+    for n in names:
+        spec = transforms.get(n, "log" if float(init[n]) > 0 else "identity")
+        try:
+            tfs.append(parse_transform(spec))
+        except ValueError as err:
+            raise ValueError(f"{n}: {err}") from None
+    u_init = []
+    for n, t in zip(names, tfs, strict=True):
+        try:
+            u_init.append(t.inverse(init[n]))
+        except ValueError as err:
+            raise ValueError(f"{n}: {err}") from None
+    u_init = np.asarray(u_init, float)
+
+    if isinstance(starts, (int, np.integer)):
+        if starts < 1:
+            raise ValueError(f"starts must be >= 1, got {starts!r}")
+        spread = dict(spread or {})
+        scale = np.array(
+            [float(spread.get(n, t.default_spread(float(init[n])))) for n, t in zip(names, tfs, strict=True)]
+        )
+        rng = np.random.default_rng(seed)
+        u0s = [u_init] + [u_init + scale * rng.standard_normal(len(names)) for _ in range(int(starts) - 1)]
+    else:
+        u0s = []
+        for k, start in enumerate(starts):
+            row = []
+            for n, t in zip(names, tfs, strict=True):
+                try:
+                    row.append(t.inverse(start.get(n, init[n])))
+                except ValueError as err:
+                    raise ValueError(f"start {k}, {n}: {err}") from None
+            u0s.append(row)
+        if not u0s:
+            raise ValueError("starts must not be empty")
+    u0s = jnp.asarray(np.asarray(u0s, float))
+    if not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+        raise ValueError(f"max_iter must be a positive integer, got {max_iter!r}")
+
+    fixed_names = tuple(fixed)
+    fixed_values = jnp.asarray([float(fixed[n]) for n in fixed_names], jnp.float64).reshape(len(fixed_names))
+    data = jax.tree_util.tree_map(
+        lambda leaf: jnp.asarray(leaf) if isinstance(leaf, (int, float, np.ndarray, np.number)) else leaf, data
+    )
+    _make_optimizer(method)  # validates it
+    cfg = _Config(names, fixed_names, tuple(tfs), method, int(max_iter))
+    # Starts run one after another (the compiled loop does not depend on their number, and each
+    # costs only its own iterations). A start that is still `abandon` times worse than the best so
+    # far after `screen` steps is dropped, and one that comes within `merge` standard deviations
+    # (Fisher metric) of the best optimum so far is stopped there: it is heading for the same minimum.
+    rows = []
+    best_cost = math.inf
+    p = len(names)
+    ref_u, ref_info = jnp.zeros(p), jnp.zeros((p, p))
+    for u0 in u0s:
+        radius = merge if math.isfinite(best_cost) else 0.0
+        tols = jnp.asarray([ftol, xtol, gtol, abandon * best_cost, screen, radius], jnp.float64)
+        out = [np.asarray(x) for x in _run_start(u0, fixed_values, data, tols, ref_u, ref_info, residuals, cfg)]
+        rows.append(out)
+        if np.isfinite(out[3]) and int(out[6]) in _CONVERGED_CODES and float(out[3]) < best_cost:
+            best_cost = float(out[3])
+            s2 = 2.0 * best_cost / max(int(out[1].size if n_obs is None else n_obs) - p, 1)
+            ref_u, ref_info = jnp.asarray(out[0]), jnp.asarray(out[2].T @ out[2] / max(s2, 1e-300))
+    u_all, r_all, j_all, cost_all, it_all, nfev_all, reason_all = (np.stack(col) for col in zip(*rows, strict=True))
+    finite = np.isfinite(cost_all)
+    if not finite.any():
+        raise ValueError("the fit failed from every start: the residuals are not finite there")
+    best = int(np.argmin(np.where(finite, cost_all, np.inf)))
+    r, jac = r_all[best], j_all[best]
+    n_obs = int(r.size if n_obs is None else n_obs)
+    u = u_all[best]
+    dof, s, lam, vecs, cov_u, cov_theta, corr, sd_u, ident = _laplace(u, r, jac, tfs, n_obs, rcond)
+    values = {n: float(t.forward(ui)) for n, t, ui in zip(names, tfs, u, strict=True)}
+    with np.errstate(over="ignore", invalid="ignore"):
+        ci95 = {
+            n: (float(t.forward(ui - Z95 * sd)), float(t.forward(ui + Z95 * sd)))
+            for n, t, ui, sd in zip(names, tfs, u, sd_u, strict=True)
+        }
+    stderr = {n: float(math.sqrt(cov_theta[i, i])) for i, n in enumerate(names)}
+    warnings = []
+    for i, n in enumerate(names):
+        if not ident[i]:
+            warnings.append(
+                f"{n}: not identifiable from these data (it lies in a null direction of the Fisher information)"
+            )
+        elif sd_u[i] > 1.0 and tfs[i].kind != "identity":
+            warnings.append(
+                f"{n}: poorly determined (95% interval spans a factor of {math.exp(2 * Z95 * sd_u[i]):.3g})"
+            )
+    if lam[-1] > 0 and lam[0] < 1e-8 * lam[-1] and all(ident):
+        warnings.append(f"Fisher information nearly singular (condition number {lam[-1] / max(lam[0], 1e-300):.3g})")
+    start_rows = []
+    for k in range(len(u_all)):
+        start_rows.append(
+            {
+                "start": {n: float(t.forward(x)) for n, t, x in zip(names, tfs, np.asarray(u0s)[k], strict=True)},
+                "values": {n: float(t.forward(x)) for n, t, x in zip(names, tfs, u_all[k], strict=True)},
+                "cost": float(cost_all[k]),
+                "iterations": int(it_all[k]),
+                "converged": bool(reason_all[k] in _CONVERGED_CODES),
+                "reason": REASONS[int(reason_all[k])],
+            }
+        )
+    if not start_rows[best]["converged"]:
+        warnings.append(f"best start did not converge: {start_rows[best]['reason']}")
+    return FitResult(
+        names=names,
+        values=values,
+        ci95=ci95,
+        stderr=stderr,
+        covariance=cov_theta,
+        covariance_u=cov_u,
+        correlation=corr,
+        fixed={n: float(v) for n, v in fixed.items()},
+        transforms={n: str(t) for n, t in zip(names, tfs, strict=True)},
+        rmse=float(math.sqrt(np.sum(r**2) / max(n_obs, 1))),
+        residual_sd=s,
+        cost=float(0.5 * np.sum(r**2)),
+        residuals=r,
+        n_obs=n_obs,
+        dof=dof,
+        iterations=int(it_all[best]),
+        function_evaluations=int(nfev_all[best]),
+        converged=start_rows[best]["converged"],
+        reason=start_rows[best]["reason"],
+        wall_time_s=time.perf_counter() - t_start,
+        method=method if isinstance(method, str) else type(method).__name__,
+        starts=start_rows,
+        best_start=best,
+        fisher_eigenvalues=lam,
+        fisher_eigenvectors=vecs,
+        identifiable={n: bool(ident[i]) for i, n in enumerate(names)},
+        warnings=warnings,
+    )
+
+
+# --------------------------------------------------------------------------- the shoe fit (a thin wrapper)
+
+#: Parametrisation of the shoe fit: log for the scales, the exponents kept inside (0, 4).
+PAD_TO = 64
+
+SHOE_TRANSFORMS = {"a": "log", "b": "interval:0:4", "c": "log", "d": "interval:0:4", "e": "interval:0:4"}
+
+
+class ShoeFitData(eqx.Module):
+    """The pendulum curves of a shoe fit, padded to a common length (a pytree of arrays).
+
+    ``ts`` are times since first contact (s), ``force`` the measured force (N), ``weight`` 1 for a
+    real sample and 0 for padding, ``v0`` the impact velocity of each curve (m/s).
+    """
+
+    ts: jax.Array  # (K, N)
+    force: jax.Array  # (K, N)
+    weight: jax.Array  # (K, N)
+    v0: jax.Array  # (K,)
+    mass: jax.Array
+    area: jax.Array
+    rtol: jax.Array
+    atol: jax.Array
+
+
+def shoe_residuals(params: dict[str, jax.Array], data: ShoeFitData) -> jax.Array:
+    """Force residuals (N), model minus measured, of every curve, flattened (K * N,).
+
+    ``params`` holds a-e, and ``v0_1 .. v0_K`` if the impact velocities are fitted too.
+    """
+    import diffrax
+
+    from ._params import Shoe
+    from ._pendulum import solve_pendulum
+
+    shoe = Shoe(**{n: params[n] for n in Shoe.FIELDS})
+    n_curves = data.v0.shape[0]
+    if "v0_1" in params:
+        v0 = jnp.stack([params[f"v0_{k + 1}"] for k in range(n_curves)])
+    else:
+        v0 = data.v0
+
+    def one(ts, v0k):
+        _, _, force, *_ = solve_pendulum(
+            shoe, data.mass, v0k, data.area, ts, data.rtol, data.atol, adjoint=diffrax.ForwardMode(), event=False
+        )
+        return force
+
+    model = jax.vmap(one)(data.ts, v0)
+    return jnp.ravel(data.weight * (model - data.force))
+
+
+@dataclasses.dataclass(frozen=True)
+class ShoeFit:
+    """The outcome of :func:`fit_shoe`.
+
+    Attributes:
+        shoe: the fitted :class:`~wobblejax.Shoe`.
+        result: the generic :class:`FitResult` (intervals, correlation, Fisher information, ...).
+        mass, area: the pendulum's mass (kg) and contact-area factor.
+        v0: impact velocity of each curve (m/s): fitted (``v0_source == "fitted"``), from the
+            velocity column, or estimated from deformation and force by momentum.
+        t_contact: time of first contact of each curve, on the curve's own clock (s).
+        curves: the curves fitted.
+    """
+
+    shoe: Any
+    result: FitResult
+    mass: float
+    area: float
+    v0: tuple[float, ...]
+    v0_source: tuple[str, ...]
+    t_contact: tuple[float, ...]
+    curves: tuple
+
+    def predict(self, k: int):
+        """The fitted pendulum at the sample times of curve ``k`` (a :class:`~wobblejax.PendulumRun`)."""
+        from ._pendulum import pendulum
+
+        curve = self.curves[k]
+        return pendulum(self.shoe, self.mass, self.v0[k], area=self.area, ts=np.asarray(curve.time) - self.t_contact[k])
+
+    def to_dict(self) -> dict:
+        """JSON-ready: a b c d e, ci95, correlation, rmse_N at top level, then the rest."""
+        from ._params import Shoe
+
+        res = self.result.to_dict()
+        out: dict[str, Any] = {n: float(getattr(self.shoe, n)) for n in Shoe.FIELDS}
+        out["ci95"] = res.pop("ci95")
+        out["correlation"] = res.pop("correlation")
+        out["rmse_N"] = res.pop("rmse")
+        res["residual_sd_N"] = res.pop("residual_sd")
+        for n in Shoe.FIELDS:
+            res.pop(n, None)
+        out.update(res)
+        out["mass_kg"] = self.mass
+        out["area"] = self.area
+        out["curves"] = [
+            {"source": c.source, "v0_m_s": v, "v0_source": s, "samples": int(len(c.time))}
+            for c, v, s in zip(self.curves, self.v0, self.v0_source, strict=True)
+        ]
+        return out
+
+
+def _as_curve(item, k):
+    from ._io import PendulumCurve, read_pendulum_csv
+    from ._pendulum import PendulumRun
+
+    if isinstance(item, PendulumCurve):
+        return item
+    if isinstance(item, PendulumRun):
+        return PendulumCurve.from_run(item, source=f"<run {k + 1}>")
+    if isinstance(item, (str, bytes)) or hasattr(item, "__fspath__"):
+        return read_pendulum_csv(item)
+    raise ValueError(f"curve {k + 1}: expected a PendulumCurve, a PendulumRun or a CSV path, got {type(item).__name__}")
+
+
+def initial_shoe_guess(curves, mass: float, v0s=None) -> dict[str, float]:
+    """A data-driven start for a-e.
+
+    At maximum deformation the velocity is 0, so the force there is purely elastic,
+    ``F_m = a x_m^b``: with two or more curves a straight line through ``log F_m`` against
+    ``log x_m`` gives a and b; with one, b = 1.5 is assumed. The viscous part starts as 20% of the
+    elastic force at ``x_m`` and ``v0``, with d = 0.75 and e = 1.
+    """
+    xm, fm, vs = [], [], []
+    for k, c in enumerate(curves):
+        i = int(np.argmax(c.deformation))
+        xm.append(max(float(c.deformation[i]), 1e-6))
+        fm.append(max(float(np.interp(c.time[i], c.time, c.force)), 1e-3))
+        vs.append(float(v0s[k]) if v0s is not None else 1.0)
+    xm, fm = np.asarray(xm), np.asarray(fm)
+    b = 1.5
+    if len(curves) >= 2 and np.ptp(np.log(xm)) > 0.05:
+        b = float(np.clip(np.polyfit(np.log(xm), np.log(fm), 1)[0], 0.5, 3.0))
+    a = float(np.exp(np.mean(np.log(fm) - b * np.log(xm))))
+    d, e = 0.75, 1.0
+    c = float(np.exp(np.mean(np.log(0.2 * a * xm**b) - d * np.log(xm) - e * np.log(np.asarray(vs)))))
+    return {"a": a, "b": b, "c": c, "d": d, "e": e}
+
+
+def fit_shoe(
+    curves,
+    mass: float,
+    init=None,
+    *,
+    free: Sequence[str] = ("a", "b", "c", "d", "e"),
+    fit_v0: bool = False,
+    area: float = 1.0,
+    starts: int | Sequence[Mapping[str, float]] = 4,
+    seed: int = 0,
+    method: str | optax.GradientTransformation = "lm",
+    max_iter: int = 100,
+    rtol: float = 1e-8,
+    atol: float = 1e-11,
+    **fit_kwargs,
+) -> ShoeFit:
+    """Fit the contact law a-e to one or more pendulum curves (several impact velocities together).
+
+    Each curve is simulated with :func:`wobblejax.pendulum` at its own impact velocity and sample
+    times, and a-e minimise the squared force residuals (N) over all curves, with the generic
+    :func:`fit` (Levenberg-Marquardt through diffrax in forward mode, log a and log c, the exponents
+    inside (0, 4), multi-start, Laplace intervals).
+
+    Args:
+        curves: :class:`~wobblejax.PendulumCurve` objects, :class:`~wobblejax.PendulumRun` objects
+            (their in-contact samples), or CSV paths (read with :func:`read_pendulum_csv`).
+        mass: the striking mass (kg).
+        init: start: a :class:`~wobblejax.Shoe` or a dict of a-e; default :func:`initial_shoe_guess`.
+        free: the parameters to fit; the others stay at ``init``.
+        fit_v0: also fit each curve's impact velocity (``v0_1``, ``v0_2``, ...), starting from the
+            estimate. Otherwise the estimate (or the velocity column) is used as is.
+        area: contact-area factor A_c (1 for the pendulum).
+        starts, seed, method, max_iter, **fit_kwargs: passed to :func:`fit`.
+        rtol, atol: solver tolerances of the simulated pendulum.
+    """
+    from ._params import Shoe
+
+    if not (isinstance(mass, (int, float, np.number)) and math.isfinite(mass) and mass > 0):
+        raise ValueError(f"mass must be finite and > 0 kg, got {mass!r}")
+    if isinstance(curves, (str, bytes)) or hasattr(curves, "__fspath__") or not isinstance(curves, Sequence):
+        curves = [curves]
+    curves = tuple(_as_curve(c, k) for k, c in enumerate(curves))
+    if not curves:
+        raise ValueError("fit_shoe needs at least one curve")
+    unknown = [n for n in free if n not in Shoe.FIELDS]
+    if unknown or not free:
+        raise ValueError(f"free must name shoe parameters among a, b, c, d, e (got {list(free)!r})")
+    impacts = [c.impact(float(mass)) for c in curves]
+    v0s = [v for v, _ in impacts]
+    t_contact = [t for _, t in impacts]
+    sources = ["velocity column" if c.velocity is not None else "estimated" for c in curves]
+    if init is None:
+        start = initial_shoe_guess(curves, float(mass), v0s)
+    elif isinstance(init, Shoe):
+        start = {n: float(getattr(init, n)) for n in Shoe.FIELDS}
+    else:
+        missing = [n for n in Shoe.FIELDS if n not in init]
+        if missing:
+            raise ValueError(f"init is missing {missing[0]!r} (give all of a, b, c, d, e)")
+        start = {n: float(init[n]) for n in Shoe.FIELDS}
+    Shoe(**start)  # validates the start
+    # Pad every curve to a common length, rounded up to a power of two (at least PAD_TO) so that curves of
+    # slightly different lengths share one compiled fit.
+    n_max = max(PAD_TO, 1 << (max(len(c.time) for c in curves) - 1).bit_length())
+    ts = np.empty((len(curves), n_max))
+    force = np.zeros((len(curves), n_max))
+    weight = np.zeros((len(curves), n_max))
+    for k, c in enumerate(curves):
+        tau = np.asarray(c.time, float) - t_contact[k]
+        n = len(tau)
+        ts[k, :n], ts[k, n:] = tau, tau[-1]
+        force[k, :n], force[k, n:] = c.force, c.force[-1]
+        weight[k, :n] = 1.0
+    if np.any(ts < -1e-12):
+        raise ValueError("curve times must not precede the first contact")
+    data = ShoeFitData(
+        ts=jnp.asarray(np.maximum(ts, 0.0)),
+        force=jnp.asarray(force),
+        weight=jnp.asarray(weight),
+        v0=jnp.asarray(v0s, jnp.float64),
+        mass=jnp.asarray(float(mass)),
+        area=jnp.asarray(float(area)),
+        rtol=jnp.asarray(float(rtol)),
+        atol=jnp.asarray(float(atol)),
+    )
+    init_free = {n: start[n] for n in free}
+    transforms = {n: SHOE_TRANSFORMS[n] for n in free}
+    fixed = {n: start[n] for n in Shoe.FIELDS if n not in free}
+    if fit_v0:
+        for k, v in enumerate(v0s):
+            init_free[f"v0_{k + 1}"] = v
+            transforms[f"v0_{k + 1}"] = "log"
+    result = fit(
+        shoe_residuals,
+        init_free,
+        data,
+        transforms=transforms,
+        fixed=fixed,
+        starts=starts,
+        seed=seed,
+        method=method,
+        max_iter=max_iter,
+        n_obs=int(weight.sum()),
+        **fit_kwargs,
+    )
+    values = {**fixed, **result.values}
+    shoe = Shoe(**{n: values[n] for n in Shoe.FIELDS})
+    if fit_v0:
+        v0s = [values[f"v0_{k + 1}"] for k in range(len(curves))]
+        sources = ["fitted"] * len(curves)
+    return ShoeFit(
+        shoe=shoe,
+        result=result,
+        mass=float(mass),
+        area=float(area),
+        v0=tuple(float(v) for v in v0s),
+        v0_source=tuple(sources),
+        t_contact=tuple(float(t) for t in t_contact),
+        curves=curves,
+    )

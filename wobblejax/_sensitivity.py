@@ -1,0 +1,433 @@
+"""Local (derivatives, elasticities) and global (Sobol) sensitivity of the GRF metrics.
+
+The gradients flow through the one solve path, ``metrics(simulate(...))``: no second model, no finite
+differences. Two diffrax adjoints, chosen for the shape of the derivative:
+
+* ``jax.jacfwd`` with ``diffrax.ForwardMode()`` for the sensitivity table: a few metrics with
+  respect to 18 inputs. Forward mode carries the 18 tangents along the one forward solve, so every
+  metric comes from the same pass; no solution history has to be stored or recomputed.
+* ``jax.grad`` with ``diffrax.RecursiveCheckpointAdjoint()`` (the default of ``simulate``) for one
+  scalar metric: one backward sweep gives the derivative with respect to every input at once, and
+  its cost does not grow with the number of inputs. ``RecursiveCheckpointAdjoint`` differentiates
+  the solver's own steps (discretise-then-optimise), so the gradient is the exact derivative of the
+  computed metric, which is what the finite-difference tests check; it does not support forward
+  mode, which is why the table uses ``ForwardMode``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._metrics import METRIC_KEYS, metrics
+from ._params import Body, Shoe
+from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, DEFAULT_SAVE_DT, simulate
+
+#: The 18 inputs, in table order: 12 body fields (Table 1), 5 shoe fields (Table 2), v0.
+PARAMETERS: tuple[str, ...] = Body.FIELDS + Shoe.FIELDS + ("v0",)
+#: Unit of each input (derivatives are in metric unit per this unit).
+PARAMETER_UNITS: dict[str, str] = {**Body.UNITS, **Shoe.UNITS, "v0": "m/s"}
+#: Metrics of ``sensitivity`` by default.
+DEFAULT_METRICS = ("impact_peak", "impact_time", "loading_rate", "active_peak")
+#: SI unit of each metric.
+METRIC_UNITS = {"impact_peak": "N", "impact_time": "s", "active_peak": "N", "active_time": "s",
+                "loading_rate": "N/s", "max_loading_rate": "N/s", "contact_time": "s"}  # fmt: skip
+#: Metrics that can be differentiated (the flags are booleans).
+DIFFERENTIABLE = tuple(METRIC_KEYS)
+
+#: Ranges (uniform) of the global analysis, with their source. The paper gives ranges only for the
+#: masses and v0 (its sweeps, section 2); the others are assumptions, stated as such. This model has
+#: no distinct impact peak when m1 is light and m2 heavy (m1 < ~3.7 kg with m1/m2 < ~0.45: 85 of
+#: 40960 draws with m1 from 2.15 kg) or v0 slow (~10% of draws at 0.4-0.5 m/s), and such draws are
+#: dropped from the estimators (see ``sobol``); so m1 starts at the sweep's second value (4.15 kg)
+#: and v0 at 0.5 m/s, which leaves ~1 in 10^4 draws without a peak, and the assumed ranges are +-30%.
+SOBOL_RANGES: dict[str, tuple[float, float, str]] = {
+    "m1": (4.15, 10.15, "paper's m1 sweep (2.15-10.15 kg) from its 2nd value, section 2 / Fig. 3a"),
+    "m2": (2.0, 10.0, "paper's m2 sweep, section 2 / Fig. 3b"),
+    "m3": (6.58, 18.58, "paper's m3 sweep, section 2 / Fig. 3d"),
+    "m4": (38.34, 62.34, "paper's upper wobbling-mass sweep, section 2 / Fig. 3e"),
+    **{
+        name: (0.7 * value, 1.3 * value, "Table 1 +-30% (assumed; the paper gives no range)")
+        for name, value in zip(
+            Body.SPRINGS + Body.DAMPERS, (6e3, 6e3, 10e3, 10e3, 18e3, 300.0, 650.0, 1900.0), strict=True
+        )
+    },
+    "a": (0.7e6, 1.3e6, "Table 2 +-30% (assumed)"),
+    "b": (1.38, 1.56, "Table 2: hard (1.38) to soft (1.56)"),
+    "c": (1.4e4, 2.6e4, "Table 2 +-30% (assumed)"),
+    "d": (0.73, 0.75, "Table 2: soft (0.73) to hard (0.75)"),
+    "e": (0.9, 1.1, "Table 2 (1.0) +-10% (assumed)"),
+    "v0": (0.5, 1.0, "upper part of the paper's v0 sweep (0.2-1.0 m/s), section 2 / Fig. 2c"),
+}
+
+
+def _check_metrics(names: Sequence[str]) -> tuple[str, ...]:
+    names = (names,) if isinstance(names, str) else tuple(names)
+    if not names:
+        raise ValueError("metrics must name at least one metric")
+    for name in names:
+        if name not in DIFFERENTIABLE:
+            raise ValueError(f"unknown metric {name!r} (known: {', '.join(DIFFERENTIABLE)})")
+    return names
+
+
+def _metric_vector(body, shoe, v0, names, area, rtol, atol, *, t1, save_dt, max_steps, adjoint, throw=True):
+    run = simulate(body, shoe, v0=v0, t1=t1, area=area, save_dt=save_dt, rtol=rtol, atol=atol,
+                   max_steps=max_steps, adjoint=adjoint, throw=throw)  # fmt: skip
+    m = metrics(run)
+    return jnp.stack([getattr(m, n) for n in names])
+
+
+@eqx.filter_jit
+def _jacobian_forward(body, shoe, v0, area, rtol, atol, names, t1, save_dt, max_steps):
+    def f(body, shoe, v0):
+        out = _metric_vector(body, shoe, v0, names, area, rtol, atol, t1=t1, save_dt=save_dt,
+                             max_steps=max_steps, adjoint=diffrax.ForwardMode())  # fmt: skip
+        return out, out
+
+    (d_body, d_shoe, d_v0), values = jax.jacfwd(f, argnums=(0, 1, 2), has_aux=True)(body, shoe, v0)
+    return values, d_body, d_shoe, d_v0
+
+
+@eqx.filter_jit
+def _gradient_reverse(body, shoe, v0, area, rtol, atol, name, t1, save_dt, max_steps):
+    def f(body, shoe, v0):
+        out = _metric_vector(body, shoe, v0, (name,), area, rtol, atol, t1=t1, save_dt=save_dt,
+                             max_steps=max_steps, adjoint=diffrax.RecursiveCheckpointAdjoint())[0]  # fmt: skip
+        return out, out
+
+    (d_body, d_shoe, d_v0), value = jax.grad(f, argnums=(0, 1, 2), has_aux=True)(body, shoe, v0)
+    return value, d_body, d_shoe, d_v0
+
+
+def _arrays(v0, area, rtol, atol):
+    f64 = jnp.float64
+    return tuple(jnp.asarray(x, f64) for x in (v0, area, rtol, atol))  # arrays: a new value does not recompile
+
+
+def gradient(
+    body: Body,
+    shoe: Shoe,
+    v0=0.6,
+    metric: str = "impact_peak",
+    *,
+    t1: float = 0.25,
+    area=2.0,
+    save_dt: float = DEFAULT_SAVE_DT,
+    rtol=DEFAULT_RTOL,
+    atol=DEFAULT_ATOL,
+    max_steps: int = DEFAULT_MAX_STEPS,
+):
+    """Value and reverse-mode gradient of one metric: ``(value, d_body, d_shoe, d_v0)``.
+
+    ``d_body`` is a :class:`Body` whose fields are d metric / d field (metric unit per field unit),
+    ``d_shoe`` a :class:`Shoe` likewise, ``d_v0`` per m/s. One backward sweep
+    (``RecursiveCheckpointAdjoint``) gives all 18 derivatives. jit-compiled once per metric and
+    shape; vmap-able over batched Body/Shoe/v0 (a batch of gradients).
+    """
+    (name,) = _check_metrics(metric)
+    return _gradient_reverse(body, shoe, *_arrays(v0, area, rtol, atol), name, t1, save_dt, max_steps)
+
+
+class SensitivityTable:
+    """Local sensitivity of GRF metrics at one parameter set (section 2 model).
+
+    Attributes:
+        values: {metric: value} at the parameter set, SI units (N, s, N/s).
+        derivatives: {metric: {parameter: d metric / d parameter}}, SI units per parameter unit
+            (e.g. N/kg for ``impact_peak``/``m1``); parameters are ``PARAMETERS`` (m1..c4, a..e, v0).
+        elasticities: {metric: {parameter: d ln metric / d ln parameter}} (dimensionless): the
+            relative change of the metric per relative change of the parameter.
+        parameters: {parameter: value} where the derivatives were taken.
+    """
+
+    def __init__(self, values, derivatives, parameters):
+        self.values = values
+        self.derivatives = derivatives
+        self.parameters = parameters
+        self.elasticities = {
+            m: {p: _elasticity(d, parameters[p], values[m]) for p, d in row.items()} for m, row in derivatives.items()
+        }
+
+    def to_json(self) -> dict:
+        """``{"impact_peak_N": {"m1": ..., "v0": ...}, ..., "elasticities": {"impact_peak_N": {...}}}``."""
+        out = {METRIC_KEYS[m]: dict(row) for m, row in self.derivatives.items()}
+        out["elasticities"] = {METRIC_KEYS[m]: dict(row) for m, row in self.elasticities.items()}
+        return out
+
+    def __repr__(self) -> str:
+        lines = [f"{'parameter':10s}" + "".join(f"{m:>24s}" for m in self.derivatives)]
+        for p in PARAMETERS:
+            lines.append(f"{p:10s}" + "".join(f"{self.elasticities[m][p]:24.4g}" for m in self.derivatives))
+        return "SensitivityTable (elasticities)\n" + "\n".join(lines)
+
+
+def _elasticity(derivative: float, parameter: float, value: float) -> float:
+    if parameter == 0.0:
+        return 0.0  # a parameter at 0 has no relative change
+    if not math.isfinite(value) or value == 0.0:
+        return math.nan
+    return derivative * parameter / value
+
+
+def sensitivity(
+    body: Body,
+    shoe: Shoe,
+    v0=0.6,
+    metrics: Sequence[str] = DEFAULT_METRICS,
+    *,
+    t1: float = 0.25,
+    area=2.0,
+    save_dt: float = DEFAULT_SAVE_DT,
+    rtol=DEFAULT_RTOL,
+    atol=DEFAULT_ATOL,
+    max_steps: int = DEFAULT_MAX_STEPS,
+) -> SensitivityTable:
+    """Derivatives and elasticities of GRF metrics with respect to all 18 inputs (12 body, 5 shoe, v0).
+
+    Forward mode (``jax.jacfwd`` with ``diffrax.ForwardMode()``): all metrics from one solve carrying
+    18 tangents. A single metric uses reverse mode instead (one backward sweep). A metric that does
+    not exist for this parameter set (e.g. no impact peak) has NaN derivatives.
+    """
+    names = _check_metrics(metrics)
+    arrays = _arrays(v0, area, rtol, atol)
+    if len(names) == 1:
+        value, d_body, d_shoe, d_v0 = _gradient_reverse(body, shoe, *arrays, names[0], t1, save_dt, max_steps)
+        values = jnp.reshape(value, (1,))
+        pick = lambda tree, n: jnp.reshape(getattr(tree, n), (1,))  # noqa: E731
+        d_v0 = jnp.reshape(d_v0, (1,))
+    else:
+        values, d_body, d_shoe, d_v0 = _jacobian_forward(body, shoe, *arrays, names, t1, save_dt, max_steps)
+        pick = getattr
+    columns = {n: np.asarray(pick(d_body, n)) for n in Body.FIELDS}
+    columns.update({n: np.asarray(pick(d_shoe, n)) for n in Shoe.FIELDS})
+    columns["v0"] = np.asarray(d_v0)
+    values = np.asarray(values)
+    table_values = {m: float(values[i]) for i, m in enumerate(names)}
+    derivatives = {m: {p: float(columns[p][i]) for p in PARAMETERS} for i, m in enumerate(names)}
+    at = {n: float(getattr(body, n)) for n in Body.FIELDS}
+    at.update({n: float(getattr(shoe, n)) for n in Shoe.FIELDS})
+    at["v0"] = float(v0)
+    return SensitivityTable(table_values, derivatives, at)
+
+
+# --------------------------------------------------------------------------------------- global
+
+
+class SobolResult:
+    """Sobol indices of GRF metrics over ``ranges``.
+
+    Attributes:
+        S1, S1_conf, ST, ST_conf: {metric: {parameter: value}}: first-order and total indices and
+            the half-widths of their bootstrap confidence intervals (``conf_level``).
+        ranges: {parameter: (low, high)} sampled uniformly.
+        n_base: base sample size N; ``n_evaluations = N (D + 2)`` simulations were run.
+        mean, std: {metric: value} of the output over the samples (N).
+        n_dropped: base-sample blocks dropped because a member lacked a metric (see ``sobol``).
+    """
+
+    def __init__(self, S1, S1_conf, ST, ST_conf, ranges, n_base, n_evaluations, conf_level, mean, std, n_dropped):
+        self.S1, self.S1_conf, self.ST, self.ST_conf = S1, S1_conf, ST, ST_conf
+        self.ranges, self.n_base, self.n_evaluations, self.conf_level = ranges, n_base, n_evaluations, conf_level
+        self.mean, self.std, self.n_dropped = mean, std, n_dropped
+
+    def to_json(self) -> dict:
+        return {
+            METRIC_KEYS[m]: {
+                p: {k: getattr(self, k)[m][p] for k in ("S1", "S1_conf", "ST", "ST_conf")} for p in self.ranges
+            }
+            for m in self.S1
+        }
+
+
+@eqx.filter_jit
+def _batch_metrics(body, shoe, v0, names, t1, save_dt, rtol, atol, max_steps):
+    def one(body, shoe, v0):
+        return _metric_vector(body, shoe, v0, names, jnp.asarray(2.0), rtol, atol, t1=t1, save_dt=save_dt,
+                              max_steps=max_steps, adjoint=None, throw=False)  # fmt: skip
+
+    return jax.vmap(one)(body, shoe, v0)
+
+
+def evaluate_batch(
+    samples: np.ndarray,
+    names: Sequence[str] = ("impact_peak", "active_peak"),
+    *,
+    columns: Sequence[str] = PARAMETERS,
+    chunk: int = 512,
+    t1: float = 0.25,
+    save_dt: float = 5e-4,
+    rtol=DEFAULT_RTOL,
+    atol=DEFAULT_ATOL,
+    max_steps: int = DEFAULT_MAX_STEPS,
+    progress: bool = False,
+) -> np.ndarray:
+    """Metrics (n, len(names)) of n parameter rows (columns named by ``columns``), NaN where absent.
+
+    A plain chunked ``jax.vmap`` of simulate + metrics with ``throw=False``: the last chunk is padded
+    so that every chunk has one shape (one compilation). The peaks are refined between samples, so
+    the coarser ``save_dt`` (0.5 ms) changes them by < 1e-5 relative and saves most of the cost.
+    """
+    names = _check_metrics(names)
+    samples = np.asarray(samples, dtype=np.float64)
+    columns = tuple(columns)
+    if samples.ndim != 2 or samples.shape[1] != len(columns):
+        raise ValueError(f"samples must have shape (n, {len(columns)}), got {samples.shape}")
+    unknown = set(columns) - set(PARAMETERS)
+    if unknown:
+        raise ValueError(f"unknown parameter {sorted(unknown)[0]!r}")
+    n = samples.shape[0]
+    chunk = max(1, min(int(chunk), n))
+    defaults = {**{f: getattr(Body(), f) for f in Body.FIELDS}, **{f: getattr(Shoe.hard(), f) for f in Shoe.FIELDS}}
+    defaults["v0"] = 0.6
+    rtol, atol = jnp.asarray(rtol, jnp.float64), jnp.asarray(atol, jnp.float64)
+    out = np.empty((n, len(names)))
+    starts = range(0, n, chunk)
+    if progress:
+        from tqdm.auto import tqdm
+
+        starts = tqdm(starts, desc="simulations", unit="chunk")
+    for start in starts:
+        block = samples[start : start + chunk]
+        m = block.shape[0]
+        if m < chunk:
+            block = np.concatenate([block, np.repeat(block[-1:], chunk - m, axis=0)])
+        col = {p: block[:, i] for i, p in enumerate(columns)}
+        values = {p: jnp.asarray(col[p]) if p in col else jnp.full(chunk, defaults[p]) for p in PARAMETERS}
+        body = Body(**{f: values[f] for f in Body.FIELDS})
+        shoe = Shoe(**{f: values[f] for f in Shoe.FIELDS})
+        result = _batch_metrics(body, shoe, values["v0"], names, t1, save_dt, rtol, atol, max_steps)
+        out[start : start + m] = np.asarray(result)[:m]
+    return out
+
+
+def sobol(
+    n: int = 1024,
+    metrics: Sequence[str] = ("impact_peak", "active_peak"),
+    *,
+    ranges: Mapping[str, tuple] | None = None,
+    seed: int = 0,
+    num_resamples: int = 1000,
+    conf_level: float = 0.95,
+    chunk: int = 512,
+    save_dt: float = 5e-4,
+    max_missing: float = 0.01,
+    progress: bool = False,
+) -> SobolResult:
+    """First-order and total Sobol indices of GRF metrics over uniform parameter ranges.
+
+    Saltelli sampling of a scrambled Sobol' sequence and the Saltelli (2010) / Jansen estimators
+    with bootstrap confidence intervals, both from SALib (extra ``sobol``); ``n`` (a power of 2)
+    base samples cost ``n (D + 2)`` simulations, run as a chunked ``jax.vmap``.
+
+    Args:
+        n: base sample size (power of 2).
+        metrics: metric names (``impact_peak``, ``active_peak``, ...).
+        ranges: {parameter: (low, high[, source])}; ``SOBOL_RANGES`` by default. Parameters not
+            named are held at Table 1 / hard-shoe / 0.6 m/s values.
+        seed: seed of the scrambled sequence and the bootstrap.
+        num_resamples, conf_level: bootstrap of the confidence intervals.
+
+        max_missing: largest fraction of the ``n`` base-sample blocks that may be dropped.
+
+    A draw without the feature (e.g. no distinct impact peak: light m1, heavy m2, slow v0) has no
+    value; its whole Saltelli block (the D + 2 rows built from one base point) is dropped, so the
+    indices are those of the population that has the feature. ``result.n_dropped`` says how many.
+
+    Raises:
+        ValueError: if more than ``max_missing`` of the blocks had to be dropped.
+    """
+    try:
+        from SALib.analyze import sobol as salib_analyze
+        from SALib.sample import sobol as salib_sample
+    except ImportError:
+        raise ImportError("sobol needs SALib: pip install 'wobblejax[sobol]'") from None
+    names = _check_metrics(metrics)
+    if n < 2 or n & (n - 1):
+        raise ValueError(f"n must be a power of 2 >= 2, got {n!r}")
+    ranges = {p: tuple(r[:2]) for p, r in (SOBOL_RANGES if ranges is None else ranges).items()}
+    for p, (lo, hi) in ranges.items():
+        if p not in PARAMETERS:
+            raise ValueError(f"unknown parameter {p!r} in ranges")
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ValueError(f"range of {p} must be finite with low < high, got ({lo!r}, {hi!r})")
+    problem = {"num_vars": len(ranges), "names": list(ranges), "bounds": [list(r) for r in ranges.values()]}
+    samples = salib_sample.sample(problem, n, calc_second_order=False, seed=seed)
+    outputs = evaluate_batch(samples, names, columns=tuple(ranges), chunk=chunk, save_dt=save_dt, progress=progress)
+    # Saltelli rows come in N blocks of D + 2 (A_j, the D mixed rows, B_j); the estimators average over
+    # blocks, so a block with a missing metric is dropped whole and the design stays valid (N - k blocks).
+    step = len(ranges) + 2
+    missing_row = ~np.all(np.isfinite(outputs), axis=1)
+    blocks = missing_row.reshape(n, step).any(axis=1)
+    n_dropped = int(blocks.sum())
+    if n_dropped > max_missing * n:
+        raise ValueError(
+            f"{n_dropped} of {n} sample blocks have a member without {' or '.join(names)} "
+            f"(more than max_missing = {max_missing:g}); narrow the ranges"
+        )
+    keep = np.repeat(~blocks, step)
+    outputs = outputs[keep]
+    S1, S1c, ST, STc = {}, {}, {}, {}
+    for i, m in enumerate(names):
+        res = salib_analyze.analyze(problem, outputs[:, i], calc_second_order=False, num_resamples=num_resamples,
+                                    conf_level=conf_level, seed=seed)  # fmt: skip
+        for store, key in ((S1, "S1"), (S1c, "S1_conf"), (ST, "ST"), (STc, "ST_conf")):
+            store[m] = {p: float(v) for p, v in zip(ranges, res[key], strict=True)}
+    mean = {m: float(np.mean(outputs[:, i])) for i, m in enumerate(names)}
+    std = {m: float(np.std(outputs[:, i])) for i, m in enumerate(names)}
+    return SobolResult(S1, S1c, ST, STc, ranges, n, len(samples), conf_level, mean, std, n_dropped)
+
+
+# ----------------------------------------------------------------------------------------- plots
+
+_METRIC_LABELS = {
+    "impact_peak": "impact peak",
+    "impact_time": "time of impact peak",
+    "active_peak": "active peak",
+    "active_time": "time of active peak",
+    "loading_rate": "average loading rate",
+    "max_loading_rate": "max loading rate (20-80%)",
+    "contact_time": "contact time",
+}
+
+
+def plot_tornado(table: SensitivityTable, *, metrics: Sequence[str] | None = None, top: int = 18, title: str = ""):
+    """Tornado chart of the elasticities (d ln metric / d ln parameter), one panel per metric.
+
+    Bars are sorted by magnitude, largest on top; ``top`` keeps the largest ones. Returns the figure.
+    """
+    from ._plot import _pyplot
+
+    plt = _pyplot()
+    names = list(metrics or table.elasticities)
+    fig, axes = plt.subplots(1, len(names), figsize=(3.3 * len(names) + 0.8, 0.26 * min(top, 18) + 1.6),
+                             layout="constrained", squeeze=False)  # fmt: skip
+    for ax, m in zip(axes[0], names, strict=True):
+        row = {p: v for p, v in table.elasticities[m].items() if math.isfinite(v)}
+        order = sorted(row, key=lambda p: abs(row[p]))[-top:]
+        vals = [row[p] for p in order]
+        colors = ["C3" if v > 0 else "C0" for v in vals]
+        ax.barh(range(len(order)), vals, color=colors)
+        ax.set_yticks(range(len(order)), order, fontsize=8)
+        ax.axvline(0.0, color="k", lw=0.8)
+        ax.set_xlabel("elasticity  d ln(metric) / d ln(parameter)", fontsize=8)
+        value = table.values[m]
+        unit = METRIC_UNITS[m]
+        if unit == "s":
+            shown = f"{value * 1e3:.2f} ms"
+        elif unit == "N/s":
+            shown = f"{value / 1e3:.4g} kN/s"
+        else:
+            shown = f"{value:.4g} {unit}"
+        ax.set_title(f"{_METRIC_LABELS[m]} ({shown})", fontsize=9)
+        ax.grid(axis="x", alpha=0.3)
+        ax.tick_params(axis="x", labelsize=8)
+    note = "+1% in a parameter changes the metric by (elasticity)%; red: metric rises, blue: metric falls"
+    fig.suptitle(f"{title or 'Local sensitivity'}\n{note}", fontsize=9)
+    return fig

@@ -1,0 +1,660 @@
+"""Batches and grids of simulations: chunked, sharded over devices and processes, resumable.
+
+One path: every member goes through :func:`wobblejax.simulate` (``throw=False``) and the same
+metrics as :func:`wobblejax.metrics`, under one ``jit`` per chunk shape, ``vmap``-ed over the
+members of a chunk whose batch axis is sharded over every device JAX sees (all processes, with
+``jax.distributed``). Results are plain numpy arrays, in member order, on every process.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._metrics import IMPACT_WINDOW, METRIC_KEYS, Metrics, _metrics_one
+from ._model import touchdown_state
+from ._params import Body, Shoe
+from ._simulate import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_SAVE_DT, STATUS, _solve, simulate
+
+#: Grid names besides the Body and Shoe fields: touchdown velocity (m/s) and the mass ratios of
+#: section 2, r_lm = m1/m2 at constant m1 + m2 and r_um = m3/m4 at constant m3 + m4.
+EXTRA_NAMES = ("v0", "r_lm", "r_um")
+GRID_NAMES = Body.FIELDS + Shoe.FIELDS + EXTRA_NAMES
+UNITS = {**Body.UNITS, **Shoe.UNITS, "v0": "m/s", "r_lm": "", "r_um": ""}
+
+#: Members per device in a chunk when ``chunk_size`` is not given: small enough that the lockstep
+#: while-loop of a vmapped adaptive solve and its saved trajectories stay in cache.
+MEMBERS_PER_DEVICE = 512
+
+#: The batch path saves the state at the solver's own steps (``save_dt=None``): the metrics refine
+#: between samples with exact derivatives of the GRF, so they need no interpolated grid, and dense
+#: saving (``SaveAt(ts)``) was most of the cost of a vmapped solve on the CPU (see
+#: benchmarks/RESULTS.md). A float ``save_dt`` instead saves at ``save_times(t1, save_dt)``: 0.1 ms
+#: in the 50 ms impact window, ``save_dt`` after it; ``save_dt=1e-4`` is simulate's own grid.
+BATCH_SAVE_DT = None
+#: Step buffer of the batch path when ``max_steps`` is not given: 512 rows per 0.25 s simulated
+#: (Table 1 takes 110-160 steps for 0.25 s); a member needing more is flagged (status 2).
+BATCH_STEPS_PER_SECOND = 2048
+FINE_DT = DEFAULT_SAVE_DT
+FINE_UNTIL = IMPACT_WINDOW
+
+_FLAG_NAMES = ("has_impact_peak", "has_active_peak", "took_off")
+_FORMAT = "wobblejax-sweep-1"
+
+# Counts traces of the chunk function (a Python side effect runs only while tracing): for tests.
+_TRACES = {"chunk": 0}
+
+
+# --------------------------------------------------------------------------------------------
+# The compiled chunk: simulate + metrics of every member, in one jit.
+
+
+def save_times(t1: float, save_dt: float) -> np.ndarray:
+    """Save times of the batch path's grid mode (s): FINE_DT apart until FINE_UNTIL, then save_dt apart."""
+    from ._simulate import _save_count
+
+    _save_count(t1, save_dt)  # validates
+    if save_dt <= FINE_DT or t1 <= FINE_UNTIL + save_dt:
+        return np.linspace(0.0, t1, _save_count(t1, min(save_dt, FINE_DT)))
+    fine = np.linspace(0.0, FINE_UNTIL, int(round(FINE_UNTIL / FINE_DT)) + 1)[:-1]
+    coarse = np.linspace(FINE_UNTIL, t1, int(math.ceil((t1 - FINE_UNTIL) / save_dt - 1e-9)) + 1)
+    return np.concatenate([fine, coarse])
+
+
+@eqx.filter_jit
+def _chunk(members, area, rtol, atol, *, t1: float, save_dt: float, max_steps: int):
+    _TRACES["chunk"] += 1
+    # Save at the solver's steps, or at save times that are a constant of the compiled program.
+    ts = None if save_dt is None else save_times(t1, save_dt)
+    body_names, shoe_names = Body.FIELDS, Shoe.FIELDS
+
+    def one(values):
+        # tree_at-free construction: unflatten skips __check_init__, so bad values reach the
+        # in-jit check of simulate and become status 1 instead of an exception.
+        body = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(Body()), [values[n] for n in body_names])
+        shoe = jax.tree_util.tree_unflatten(
+            jax.tree_util.tree_structure(Shoe.hard()), [values[n] for n in shoe_names]
+        )
+        # The one solve path of simulate (throw=False), saving at the batch save times.
+        run = _solve(
+            body, shoe, touchdown_state(values["v0"]), area, t1, rtol, atol, n_save=2 if ts is None else len(ts),
+            max_steps=max_steps, throw=False, adjoint=diffrax.RecursiveCheckpointAdjoint(), ts=ts,
+            save_steps=ts is None,
+        )  # fmt: skip
+        return _metrics_one(run), run.status, run.num_steps
+
+    return jax.vmap(one)(members)
+
+
+def _mesh(devices=None):
+    devices = np.array(jax.devices() if devices is None else list(devices))
+    return jax.sharding.Mesh(devices, ("batch",))
+
+
+def _compute_chunk(members: dict[str, np.ndarray], settings: dict, mesh) -> dict[str, np.ndarray]:
+    """Run one padded chunk sharded over the mesh; return numpy arrays (on every process)."""
+    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
+    global_in = {
+        k: jax.make_array_from_callback(v.shape, sharding, lambda idx, v=v: v[idx]) for k, v in members.items()
+    }
+    m, status, steps = _chunk(
+        global_in,
+        jnp.asarray(settings["area"], jnp.float64),
+        jnp.asarray(settings["rtol"], jnp.float64),
+        jnp.asarray(settings["atol"], jnp.float64),
+        t1=settings["t1"],
+        save_dt=settings["save_dt"],
+        max_steps=settings["max_steps"],
+    )
+    tree = {**{name: getattr(m, name) for name in METRIC_KEYS}, **{n: getattr(m, n) for n in _FLAG_NAMES}}
+    tree.update(status=status, num_steps=steps)
+    if jax.process_count() > 1:
+        from jax.experimental import multihost_utils
+
+        tree = multihost_utils.process_allgather(tree, tiled=True)
+    return {k: np.asarray(v) for k, v in tree.items()}
+
+
+# --------------------------------------------------------------------------------------------
+# Results.
+
+
+class BatchResult:
+    """Metrics of a batch (``simulate_batch``), one entry per member, in member order.
+
+    Attributes:
+        metrics: a :class:`wobblejax.Metrics` of numpy arrays shaped ``(n,)``; NaN where a member
+            failed or a feature does not exist.
+        status: per-member code of ``wobblejax.STATUS`` (0 ok, 1 invalid input, 2 step limit ...).
+        num_steps: accepted solver steps per member.
+        chunks_computed, chunks_loaded: how many chunks this call computed, and read back from ``out``.
+    """
+
+    def __init__(self, columns: dict[str, np.ndarray], shape: tuple[int, ...], chunks_computed=0, chunks_loaded=0):
+        self._columns = {k: v.reshape(shape) for k, v in columns.items()}
+        fields = {n: self._columns[n] for n in list(METRIC_KEYS) + list(_FLAG_NAMES)}
+        self.metrics = Metrics(**fields)
+        self.status = self._columns["status"]
+        self.num_steps = self._columns["num_steps"]
+        self.chunks_computed = chunks_computed
+        self.chunks_loaded = chunks_loaded
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.status.shape
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.status == 0
+
+    def failures(self) -> dict[str, int]:
+        """Number of failed members by reason."""
+        codes, counts = np.unique(self.status[self.status != 0], return_counts=True)
+        return {STATUS.get(int(c), str(int(c))): int(n) for c, n in zip(codes, counts, strict=True)}
+
+
+class SweepResult(BatchResult):
+    """A :class:`BatchResult` on a Cartesian grid (``sweep``): arrays shaped like the grid.
+
+    Attributes:
+        grid: the axes, ``{name: 1-D values}`` in keyword order (SI units, ``UNITS``).
+        body, shoe, v0, t1: the base model the grid varies.
+    """
+
+    def __init__(self, columns, grid: dict[str, np.ndarray], base, **counts):
+        super().__init__(columns, tuple(len(v) for v in grid.values()), **counts)
+        self.grid = grid
+        self.body, self.shoe, self.v0, self.t1, self.area = base
+
+    def points(self) -> dict[str, np.ndarray]:
+        """The parameter values of every grid point, each shaped like the grid."""
+        mesh = np.meshgrid(*self.grid.values(), indexing="ij")
+        return dict(zip(self.grid, mesh, strict=True))
+
+    def to_csv(self, path) -> None:
+        """One row per grid point (C order): the parameter values, the metrics (SI names), flags, status.
+
+        Written atomically (a temporary file renamed into place): nothing half-written.
+        """
+        import csv
+
+        points = {k: v.ravel() for k, v in self.points().items()}
+        cols = {METRIC_KEYS[n]: getattr(self.metrics, n).ravel() for n in METRIC_KEYS}
+        flags = {n: getattr(self.metrics, n).ravel() for n in _FLAG_NAMES}
+        header = list(points) + list(cols) + list(flags) + ["status"]
+        with _atomic(path) as tmp, open(tmp, "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(header)
+            for i in range(self.status.size):
+                row = [repr(float(points[k][i])) for k in points]
+                row += ["" if np.isnan(cols[k][i]) else repr(float(cols[k][i])) for k in cols]
+                row += [int(bool(flags[k][i])) for k in flags] + [int(self.status.ravel()[i])]
+                writer.writerow(row)
+
+    def plot(self, path=None, *, kind: str = "metrics", metrics=("impact_peak", "active_peak"), max_curves=7):
+        """A figure of the sweep, saved to ``path`` (PNG) if given; returns the figure.
+
+        ``kind="metrics"``: each metric (N, s or N/s) against the first grid axis, one line per value
+        of the second axis (others at their first value). ``kind="grf"``: a family of GRF curves
+        like Fig. 3, re-simulated for up to ``max_curves`` values along the first axis.
+        """
+        from ._plot import _pyplot, add_peak_legend_note, plot_grf
+
+        plt = _pyplot()
+        names = list(self.grid)
+        first = names[0]
+        label = _axis_label(first)
+        if kind == "grf":
+            values = self.grid[first]
+            pick = np.unique(np.linspace(0, len(values) - 1, min(max_curves, len(values))).round().astype(int))
+            runs, labels = [], []
+            for i in pick:
+                index = (i,) + (0,) * (len(names) - 1)
+                point = {k: v[index] for k, v in self.points().items()}
+                body, shoe, v0 = _member_model(self.body, self.shoe, self.v0, point)
+                runs.append(simulate(body, shoe, v0=v0, t1=self.t1, area=self.area))
+                labels.append(f"{first} = {values[i]:.4g} {UNITS.get(first, '')}".rstrip())
+            fixed = ", ".join(f"{n} = {self.grid[n][0]:.4g} {UNITS.get(n, '')}".rstrip() for n in names[1:])
+            fig = plot_grf(runs, labels, title=f"GRF while {first} varies" + (f" ({fixed})" if fixed else ""))
+            add_peak_legend_note(fig.axes[0])
+        elif kind == "metrics":
+            metrics = [metrics] if isinstance(metrics, str) else list(metrics)
+            unknown = [m for m in metrics if m not in METRIC_KEYS]
+            if unknown:
+                raise ValueError(f"unknown metric {unknown[0]!r} (known: {', '.join(METRIC_KEYS)})")
+            fig, axes = plt.subplots(
+                1, len(metrics), figsize=(5.2 * len(metrics), 4), layout="constrained", squeeze=False
+            )
+            second = names[1] if len(names) > 1 else None
+            lines = range(min(len(self.grid[second]), max_curves)) if second else [None]
+            cmap = plt.get_cmap("viridis")
+            for ax, metric in zip(axes[0], metrics, strict=True):
+                data = getattr(self.metrics, metric)
+                for j, line in enumerate(lines):
+                    index = (slice(None),) + ((line,) if second else ()) + (0,) * max(len(names) - 2, 0)
+                    tag = f"{second} = {self.grid[second][line]:.4g} {UNITS.get(second, '')}" if second else None
+                    color = cmap(0.1 + 0.8 * j / max(len(lines) - 1, 1)) if second else "C0"
+                    ax.plot(self.grid[first], data[index], marker="o", ms=3, lw=1.5, color=color, label=tag)
+                key = METRIC_KEYS[metric]
+                unit = key.rsplit("_", 1)[-1] if not key.endswith("per_s") else "N/s"
+                ax.set_xlabel(label)
+                ax.set_ylabel(f"{metric.replace('_', ' ')} ({unit})")
+                ax.set_title(metric.replace("_", " "), fontsize=11)
+                ax.grid(alpha=0.3)
+                if second:
+                    ax.legend(fontsize=8, frameon=False)
+            failed = int((self.status != 0).sum())
+            if failed:
+                fig.suptitle(f"{failed} failed member(s) not shown (NaN)", fontsize=9, color="C3")
+        else:
+            raise ValueError(f"plot kind must be 'metrics' or 'grf', got {kind!r}")
+        if path is not None:
+            with _atomic(path) as tmp:
+                fig.savefig(tmp, dpi=130, format="png")
+        return fig
+
+
+def _axis_label(name: str) -> str:
+    if name == "r_lm":
+        return "r_lm = m1/m2 (m1 + m2 constant)"
+    if name == "r_um":
+        return "r_um = m3/m4 (m3 + m4 constant)"
+    unit = UNITS.get(name, "")
+    return f"{name} ({unit})" if unit else name
+
+
+# --------------------------------------------------------------------------------------------
+# Members: flat numpy arrays of every Body and Shoe field plus v0.
+
+
+def _member_model(body: Body, shoe: Shoe, v0, point: dict):
+    """Body, Shoe, v0 of one grid point (validated: for plotting)."""
+    values = {n: float(getattr(body, n)) for n in Body.FIELDS}
+    values.update({n: float(getattr(shoe, n)) for n in Shoe.FIELDS})
+    values["v0"] = float(v0)
+    _apply(values, {k: np.asarray(v) for k, v in point.items()})
+    return Body(**{n: values[n] for n in Body.FIELDS}), Shoe(**{n: values[n] for n in Shoe.FIELDS}), values["v0"]
+
+
+def _apply(values: dict, grid_values: dict) -> None:
+    """Set the grid's values into the member columns; mass ratios at constant segment totals (section 2)."""
+    for name, val in grid_values.items():
+        if name not in ("r_lm", "r_um"):
+            values[name] = val
+    for ratio, (top, bottom) in (("r_lm", ("m1", "m2")), ("r_um", ("m3", "m4"))):
+        if ratio in grid_values:
+            r = np.asarray(grid_values[ratio], dtype=float)
+            total = values[top] + values[bottom]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                values[top] = np.where(r > 0, total * r / (1 + r), np.nan)  # r <= 0: invalid member
+                values[bottom] = np.where(r > 0, total / (1 + r), np.nan)
+
+
+def _leaf(value, n: int, name: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim == 0:
+        return np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must be a scalar or have shape ({n},), got {arr.shape}")
+    return arr
+
+
+def _batch_size(*trees) -> int:
+    sizes = {int(np.shape(x)[0]) for t in trees for x in jax.tree_util.tree_leaves(t) if np.ndim(x) > 0}
+    if len(sizes) > 1:
+        raise ValueError(f"batch leaves must share one leading size, got sizes {sorted(sizes)}")
+    return sizes.pop() if sizes else 1
+
+
+# --------------------------------------------------------------------------------------------
+# Persistence: a directory of per-chunk .npz files, each written atomically, plus a manifest that
+# fingerprints the whole batch, so a resumed run can only continue the same sweep.
+
+
+@contextlib.contextmanager
+def _atomic(path):
+    target = Path(path)
+    if not target.parent.exists():
+        raise ValueError(f"cannot write {target}: directory {target.parent} does not exist")
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def _fingerprint(members: dict[str, np.ndarray], settings: dict, chunk_size: int) -> str:
+    h = hashlib.sha256()
+    h.update(json.dumps({**settings, "chunk_size": chunk_size, "format": _FORMAT}, sort_keys=True).encode())
+    for name in sorted(members):
+        h.update(name.encode())
+        h.update(np.ascontiguousarray(members[name], dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+class _Store:
+    """``out/manifest.json`` + ``out/chunk_NNNNNN.npz``; only process 0 writes."""
+
+    def __init__(self, out, fingerprint: str, n: int, chunk_size: int, resume: bool):
+        self.dir = Path(out)
+        self.writer = jax.process_index() == 0
+        if jax.process_count() == 1:
+            self._open(fingerprint, n, chunk_size, resume)
+            return
+        # Several processes: process 0 checks and creates the store, then tells the others.
+        from jax.experimental import multihost_utils
+
+        error = None
+        if self.writer:
+            try:
+                self._open(fingerprint, n, chunk_size, resume)
+            except ValueError as err:
+                error = err
+        failed = int(np.asarray(multihost_utils.broadcast_one_to_all(np.int32(error is not None))))
+        if error is not None:
+            raise error
+        if failed:
+            raise ValueError(f"out={str(self.dir)!r}: refused by process 0 (see its error)")
+
+    def _open(self, fingerprint: str, n: int, chunk_size: int, resume: bool) -> None:
+        manifest = self.dir / "manifest.json"
+        info = {"format": _FORMAT, "fingerprint": fingerprint, "members": n, "chunk_size": chunk_size}
+        if self.dir.exists() and not self.dir.is_dir():
+            raise ValueError(f"out={str(self.dir)!r} exists and is not a directory")
+        if manifest.exists():
+            try:
+                old = json.loads(manifest.read_text())
+            except (OSError, json.JSONDecodeError):
+                raise ValueError(f"out={str(self.dir)!r}: unreadable manifest.json") from None
+            if not resume:
+                raise ValueError(f"out={str(self.dir)!r} already holds a sweep; pass resume=True to continue it")
+            if old.get("fingerprint") != fingerprint:
+                raise ValueError(
+                    f"out={str(self.dir)!r} holds a different sweep (other values, settings or chunk size); "
+                    "use a new directory"
+                )
+        else:
+            if not self.dir.parent.exists():
+                raise ValueError(f"cannot write {self.dir}: directory {self.dir.parent} does not exist")
+            self.dir.mkdir(exist_ok=True)
+            with _atomic(manifest) as tmp:
+                tmp.write_text(json.dumps(info, indent=1))
+
+    def path(self, k: int) -> Path:
+        return self.dir / f"chunk_{k:06d}.npz"
+
+    def load(self, k: int, start: int, stop: int):
+        try:
+            with np.load(self.path(k)) as data:
+                if int(data["start"]) != start or int(data["stop"]) != stop:
+                    return None
+                return {name: data[name] for name in data.files if name not in ("start", "stop")}
+        except (OSError, KeyError, ValueError, EOFError):
+            return None  # missing (or, against all odds, unreadable): compute it
+
+    def save(self, k: int, start: int, stop: int, columns: dict) -> None:
+        if not self.writer:
+            return
+        with _atomic(self.path(k)) as tmp, open(tmp, "wb") as fh:
+            np.savez(fh, start=start, stop=stop, **columns)
+
+
+# --------------------------------------------------------------------------------------------
+# The driver.
+
+
+def _progress_bar(total: int, enabled, desc: str):
+    if enabled is False or total <= 1 or jax.process_index() != 0:
+        return None
+    if enabled is None and total < 4:
+        return None
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:  # the `progress` extra is optional: a plain line on stderr instead
+
+        class _Line:
+            def __init__(self):
+                self.done = 0
+
+            def update(self, k):
+                self.done += k
+                print(f"\r{desc}: {self.done}/{total} chunks", end="", file=sys.stderr, flush=True)
+
+            def close(self):
+                print(file=sys.stderr)
+
+        return _Line()
+    return tqdm(total=total, desc=desc, unit="chunk")
+
+
+def _run_members(members, settings, *, chunk_size, progress, out, resume, shape, devices=None, desc="sweep"):
+    n = len(members["v0"])
+    mesh = _mesh(devices)
+    ndev = mesh.devices.size
+    if chunk_size is None:
+        chunk_size = MEMBERS_PER_DEVICE * ndev
+    if not isinstance(chunk_size, int | np.integer) or chunk_size <= 0:
+        raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    # Whole devices per chunk; a batch smaller than a chunk runs in the next power of two (padded),
+    # so small sweeps stay cheap while sizes share a few compiled shapes.
+    small = 1 << max(n - 1, 0).bit_length()
+    chunk_size = int(math.ceil(min(int(chunk_size), small) / ndev) * ndev)
+    n_chunks = max(1, math.ceil(n / chunk_size))
+    store = None
+    if out is not None:
+        store = _Store(out, _fingerprint(members, settings, chunk_size), n, chunk_size, resume)
+    elif resume:
+        raise ValueError("resume=True needs out=, the directory to resume from")
+    columns: dict[str, list] = {}
+    computed = loaded = 0
+    bounds = [(k * chunk_size, min(n, (k + 1) * chunk_size)) for k in range(n_chunks)]
+    stored = {}
+    if store is not None and resume:
+        load = lambda k: store.load(k, *bounds[k])  # noqa: E731
+        if jax.process_count() == 1:
+            stored = {k: part for k in range(n_chunks) if (part := load(k)) is not None}
+        else:
+            # Every process must compute the same chunks (they run as one program): process 0 decides,
+            # and the others read the chunks it found only after it has said so (its writes are done).
+            from jax.experimental import multihost_utils
+
+            mask = np.zeros(n_chunks, np.int32)
+            if jax.process_index() == 0:
+                stored = {k: part for k in range(n_chunks) if (part := load(k)) is not None}
+                mask[list(stored)] = 1
+            mask = np.asarray(multihost_utils.broadcast_one_to_all(mask))
+            if jax.process_index() != 0:
+                stored = {int(k): load(int(k)) for k in np.flatnonzero(mask)}
+                missing = [k for k, part in stored.items() if part is None]
+                if missing:
+                    raise ValueError(
+                        f"out={str(store.dir)!r}: process {jax.process_index()} cannot read chunk {missing[0]}, "
+                        "which process 0 has; with several processes out= must be on a shared filesystem"
+                    )
+    bar = _progress_bar(n_chunks, progress, desc)
+    try:
+        for k, (start, stop) in enumerate(bounds):
+            part = stored.pop(k, None)
+            if part is None:
+                # Pad the last chunk with copies of its last member: every chunk has one shape,
+                # so one compile serves the whole sweep (and the next sweep of any size).
+                pad = chunk_size - (stop - start)
+                chunk = {key: np.concatenate([v[start:stop], np.repeat(v[stop - 1 : stop], pad)])
+                         for key, v in members.items()}  # fmt: skip
+                part = {key: v[: stop - start] for key, v in _compute_chunk(chunk, settings, mesh).items()}
+                if store is not None:
+                    store.save(k, start, stop, part)
+                computed += 1
+            else:
+                loaded += 1
+            for key, v in part.items():
+                columns.setdefault(key, []).append(v)
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    merged = {key: np.concatenate(v) for key, v in columns.items()}
+    return merged, dict(chunks_computed=computed, chunks_loaded=loaded)
+
+
+def _settings(t1, area, save_dt, rtol, atol, max_steps) -> dict:
+    from ._simulate import _save_count
+
+    _save_count(t1, t1 if save_dt is None else save_dt)  # validates t1 and save_dt with simulate's messages
+    if max_steps is None:
+        max_steps = max(512, math.ceil(BATCH_STEPS_PER_SECOND * float(t1)))
+    for name, value in (("area", area), ("rtol", rtol), ("atol", atol)):
+        v = float(value)
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+    if not isinstance(max_steps, int) or max_steps <= 0:
+        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+    return dict(t1=float(t1), area=float(area), save_dt=None if save_dt is None else float(save_dt),
+                rtol=float(rtol), atol=float(atol),
+                max_steps=int(max_steps))  # fmt: skip
+
+
+def simulate_batch(
+    bodies: Body,
+    shoes: Shoe,
+    v0s=0.6,
+    *,
+    t1: float = 0.25,
+    area=2.0,
+    save_dt: float | None = BATCH_SAVE_DT,
+    rtol=DEFAULT_RTOL,
+    atol=DEFAULT_ATOL,
+    max_steps: int | None = None,
+    chunk_size: int | None = None,
+    progress: bool | None = None,
+    out=None,
+    resume: bool = False,
+    devices=None,
+) -> BatchResult:
+    """Metrics of an arbitrary batch: Body/Shoe pytrees whose leaves are scalars or shape (n,), v0s (m/s).
+
+    Every member is ``metrics(simulate(body_i, shoe_i, v0=v0_i, ..., throw=False))``; a member that
+    fails (invalid value, step limit) gets its ``status`` code and NaN metrics, the others go on.
+
+    Args:
+        bodies, shoes, v0s: the members; scalars broadcast. Bodies/Shoes with out-of-range values
+            can be built with ``jax.tree_util.tree_map`` from valid ones (they become status 1).
+        t1, area, rtol, atol: as in :func:`wobblejax.simulate`.
+        max_steps: solver step limit, also the length of the step buffer; default 512 per 0.25 s.
+        save_dt: None (default) samples the trajectory at the solver's own steps, which is all the
+            metrics need (see ``BATCH_SAVE_DT``); a float saves on ``save_times(t1, save_dt)``
+            instead, and 1e-4 gives simulate's own uniform grid, bit for bit.
+        chunk_size: members per compiled call (rounded to whole devices); default
+            ``MEMBERS_PER_DEVICE`` per device. All chunks share one shape: one compile.
+        progress: a progress bar over chunks (tqdm if installed, else a line on stderr); None shows
+            it for 4 chunks or more.
+        out: a directory; each finished chunk is written there atomically, so a killed run loses
+            at most the chunk in flight. ``resume=True`` reads the finished chunks back and computes
+            only the rest (the directory's manifest must fingerprint the same batch).
+
+    The batch axis is sharded over ``devices`` (default ``jax.devices()``): every local device and, after
+    ``jax.distributed.initialize``, every process; each process computes its share and all
+    processes receive the full result in member order.
+    """
+    n = _batch_size(bodies, shoes, v0s)
+    members = {name: _leaf(getattr(bodies, name), n, name) for name in Body.FIELDS}
+    members.update({name: _leaf(getattr(shoes, name), n, name) for name in Shoe.FIELDS})
+    members["v0"] = _leaf(v0s, n, "v0s")
+    settings = _settings(t1, area, save_dt, rtol, atol, max_steps)
+    columns, counts = _run_members(members, settings, chunk_size=chunk_size, progress=progress, out=out,
+                                   resume=resume, shape=(n,), devices=devices, desc="batch")  # fmt: skip
+    return BatchResult(columns, (n,), **counts)
+
+
+def sweep(
+    body: Body | None = None,
+    shoe: Shoe | None = None,
+    *,
+    v0=0.6,
+    t1: float = 0.25,
+    area=2.0,
+    save_dt: float | None = BATCH_SAVE_DT,
+    rtol=DEFAULT_RTOL,
+    atol=DEFAULT_ATOL,
+    max_steps: int | None = None,
+    chunk_size: int | None = None,
+    progress: bool | None = None,
+    out=None,
+    resume: bool = False,
+    devices=None,
+    **grids,
+) -> SweepResult:
+    """Metrics over the Cartesian grid of the keyword axes, in keyword order (sections 2-3).
+
+    Each grid keyword names a Body field (m1..c4), a Shoe field (a..e), ``v0`` (m/s) or a mass
+    ratio, ``r_lm = m1/m2`` at constant m1 + m2 or ``r_um = m3/m4`` at constant m3 + m4, with a 1-D
+    array of values. Other fields come from ``body`` (Table 1), ``shoe`` (hard shoe) and ``v0``.
+    Example: ``sweep(Body(), Shoe.hard(), v0=..., k1=np.linspace(4e3, 8e3, 5), r_lm=[0.5, 1, 2])``;
+    here ``v0`` is a scalar, and becomes an axis if given an array.
+
+    Returns a :class:`SweepResult`: ``.metrics`` fields shaped like the grid, ``.grid``, ``.status``,
+    ``.to_csv(path)``, ``.plot(...)``. Chunking, progress, sharding and ``out``/``resume`` are as
+    in :func:`simulate_batch`.
+    """
+    if np.ndim(v0) > 0:
+        grids = {"v0": v0, **grids}
+        v0 = 0.6
+    return sweep_axes(body, shoe, grids, v0=v0, t1=t1, area=area, save_dt=save_dt, rtol=rtol, atol=atol,
+                      max_steps=max_steps, chunk_size=chunk_size, progress=progress, out=out,
+                      resume=resume, devices=devices)  # fmt: skip
+
+
+def sweep_axes(body, shoe, grids: dict, *, v0=0.6, t1=0.25, area=2.0, save_dt=BATCH_SAVE_DT, rtol=DEFAULT_RTOL,
+               atol=DEFAULT_ATOL, max_steps=None, chunk_size=None, progress=None, out=None,
+               resume=False, devices=None) -> SweepResult:  # fmt: skip
+    """:func:`sweep` with the axes as one ordered dict (``v0`` may be one of them); for the CLI."""
+    body = Body() if body is None else body
+    shoe = Shoe.hard() if shoe is None else shoe
+    if not grids:
+        raise ValueError("sweep needs at least one grid axis, e.g. v0=np.linspace(0.2, 1.2, 11)")
+    unknown = [g for g in grids if g not in GRID_NAMES]
+    if unknown:
+        raise ValueError(f"unknown sweep parameter {unknown[0]!r} (known: {', '.join(GRID_NAMES)})")
+    for ratio, pair in (("r_lm", ("m1", "m2")), ("r_um", ("m3", "m4"))):
+        clash = [m for m in pair if m in grids]
+        if ratio in grids and clash:
+            raise ValueError(f"{ratio} sets {pair[0]} and {pair[1]}: do not sweep {clash[0]} with it")
+    axes = {}
+    for name, values in grids.items():
+        arr = np.asarray(values, dtype=np.float64)
+        if arr.ndim == 0:
+            arr = arr.reshape(1)
+        if arr.ndim != 1 or arr.size == 0:
+            raise ValueError(f"sweep {name} needs a non-empty 1-D array of values, got shape {arr.shape}")
+        axes[name] = arr
+    shape = tuple(len(a) for a in axes.values())
+    n = int(np.prod(shape))
+    mesh = np.meshgrid(*axes.values(), indexing="ij")
+    values = {f: np.full(n, float(getattr(body, f))) for f in Body.FIELDS}
+    values.update({f: np.full(n, float(getattr(shoe, f))) for f in Shoe.FIELDS})
+    values["v0"] = np.full(n, float(v0))
+    _apply(values, {name: m.ravel() for name, m in zip(axes, mesh, strict=True)})
+    members = {k: np.asarray(v, dtype=np.float64) for k, v in values.items()}
+    settings = _settings(t1, area, save_dt, rtol, atol, max_steps)
+    columns, counts = _run_members(members, settings, chunk_size=chunk_size, progress=progress, out=out,
+                                   resume=resume, shape=shape, devices=devices)  # fmt: skip
+    return SweepResult(columns, axes, (body, shoe, float(v0), float(t1), float(area)), **counts)
