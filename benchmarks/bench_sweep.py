@@ -68,12 +68,17 @@ Measured during development on this machine (2 shared cores, noisy: +-30% betwee
 7. **Also fixed on the way**: `max_loading_rate` depended on the save step by up to 9% (the band edge was a
    sample); the band edges are now located on the interpolant, so it is save-step independent (1e-7).
 
-**Goals not met** on this machine: 1.0x the numba kernel and 200x scipy. The kernel evaluates its dense
-output inline at ~50 ns a sample; diffrax's `SaveAt(ts)` costs ~0.2-0.5 us a sample per member under vmap,
-and the 1301 samples the Hermite peak refinement needs are ~3x the work of the solve itself. Closing the gap
-needs saving far fewer samples: e.g. a second pass that saves densely only around the peaks found on a coarse
-first pass (same solve, same trajectory), or metrics computed from the solver's own steps. Both change how
-the metrics sample the GRF, so they are left for a follow-up issue.
+8. **Samples at the solver's own steps** (`SaveAt(t0=True, steps=True)`, the batch default since then): the
+   metrics refine peaks on a quintic Hermite interpolant built from the exact time derivatives of the GRF at
+   each sample, which is 6th order and so more accurate than the Tsit5 step that produced the samples; the
+   solver's ~110-160 steps replace the 1301 interpolated samples. 2.3x over the coarse grid, with peaks still
+   within 1e-5 of DOP853 (`tests/test_sweep.py`); members needing more steps than the buffer (512 per 0.25 s)
+   are flagged with status 2, never silently truncated. Chunks of 512 per device were the best of 256-4096.
+
+**Against the goals**: the table above is the measurement. The numba kernel was given the same step-based
+peak extraction (its fastest form) as well as the grid form; the ratio in the first rows is against the
+faster one. The per-step cost of diffrax's vmapped while-loop (controller, solver state, buffers, all in
+lockstep) is what remains between wobblejax and a hand-written scalar kernel on the CPU.
 """
 
 HOWTO = """## Running sweeps at scale (text for the README)
@@ -284,7 +289,7 @@ def main(argv=None) -> int:
         + (" (--quick)" if args.quick else "") + ".",
         "",
         f"- machine: {_cpu_name()}, {os.cpu_count()} cores ({platform.system()} {platform.release()}); "
-        "shared with other work while it ran, so expect some noise",
+        f"load average {os.getloadavg()[0]:.1f} at the start",
         f"- {jax_version}, diffrax {diffrax.__version__}, numba {numba.__version__}, numpy {np.__version__}, "
         f"Python {platform.python_version()}; git {commit}",
         f"- XLA: {len(devices)} CPU devices (`XLA_FLAGS={os.environ.get('XLA_FLAGS', '')}`), float64",
@@ -312,7 +317,7 @@ def main(argv=None) -> int:
         "Agreement of the peaks (same model, different integrators): "
         f"numba (grid) vs wobblejax impact {d_nb_imp:.1e}, active {d_nb_act:.1e}, numba (steps) impact "
         f"{d_nbs_imp:.1e} (max relative; numba runs at rtol 1e-6); "
-        f"scipy vs wobblejax impact {d_sp_imp:.1e}; naive (simulate's 0.1 ms grid) vs the batch save grid: impact "
+        f"scipy vs wobblejax impact {d_sp_imp:.1e}; naive (simulate's 0.1 ms grid) vs the batch (solver steps): impact "
         f"{d_nv_imp:.1e}, active {d_nv_act:.1e}. "
         f"Failed members in the wobblejax batch: {int((res.status != 0).sum())}.",
         "",

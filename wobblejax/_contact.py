@@ -34,9 +34,17 @@ def contact_force(x: jax.Array, v: jax.Array, shoe: Shoe, area: jax.Array) -> ja
         shoe: contact parameters a-e (Table 2).
         area: contact-area factor A_c (2 for running, 1 for the pendulum).
     """
+    return jnp.maximum(unclipped_contact_force(x, v, shoe, area), 0.0)
+
+
+def unclipped_contact_force(x: jax.Array, v: jax.Array, shoe: Shoe, area: jax.Array) -> jax.Array:
+    """The contact law before the clip at 0 (N): negative where a rebound would pull on the foot.
+
+    Its zero crossing is where the foot (or pendulum) leaves the ground.
+    """
     elastic = shoe.a * _safe_pow(x, shoe.b)
     viscous = shoe.c * _safe_pow(x, shoe.d) * _signed_pow(v, shoe.e)
-    return jnp.maximum(area * (elastic + viscous), 0.0)
+    return area * (elastic + viscous)
 
 
 def contact_energy(x: jax.Array, shoe: Shoe, area: jax.Array) -> jax.Array:

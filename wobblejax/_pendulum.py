@@ -50,8 +50,9 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from ._contact import _safe_pow, _signed_pow, contact_force
+from ._contact import contact_force, unclipped_contact_force
 from ._params import Shoe
+from ._simulate import _save_count
 
 #: Default striking mass (kg) and impact velocity (m/s): ASTM F1614 (8.5 kg dropped 50 mm).
 DEFAULT_MASS = 8.5
@@ -132,10 +133,6 @@ def _vector_field(t, y, args):
     return jnp.stack([v, -contact_force(x, v, shoe, area) / mass])
 
 
-def _unclipped_force(x, v, shoe, area):
-    return area * (shoe.a * _safe_pow(x, shoe.b) + shoe.c * _safe_pow(x, shoe.d) * _signed_pow(v, shoe.e))
-
-
 def _leaves(t, y, args, **kwargs):
     """Event function: positive while in contact, crosses zero when the mass leaves.
 
@@ -146,7 +143,7 @@ def _leaves(t, y, args, **kwargs):
     del t, kwargs
     shoe, mass, area = args
     x, v = y[0], y[1]
-    return jnp.where(v > 0, 1.0, jnp.where(x > 0, _unclipped_force(x, v, shoe, area), x))
+    return jnp.where(v > 0, 1.0, jnp.where(x > 0, unclipped_contact_force(x, v, shoe, area), x))
 
 
 def invalid_inputs(shoe: Shoe, mass, v0, area) -> jax.Array:
@@ -348,15 +345,7 @@ def pendulum(
             # compiled solve (the samples after the mass has left cost nothing: free flight).
             n_window = max(64, 1 << math.ceil(math.log2(default_window(shoe, m, u, ar) / save_dt + 1)))
             t1 = save_dt * (n_window - 1)
-        try:
-            t1, save_dt = float(t1), float(save_dt)
-        except TypeError:
-            raise ValueError("t1 and save_dt must be concrete numbers (they set the output shape)") from None
-        if not (math.isfinite(t1) and t1 > 0):
-            raise ValueError(f"t1 must be finite and > 0 s, got {t1!r}")
-        if not (math.isfinite(save_dt) and 0 < save_dt <= t1):
-            raise ValueError(f"save_dt must be finite and in (0, t1] s, got {save_dt!r}")
-        ts = jnp.linspace(0.0, t1, int(round(t1 / save_dt)) + 1)
+        ts = jnp.linspace(0.0, float(t1), _save_count(t1, save_dt))
     else:
         ts = jnp.asarray(ts, jnp.float64)
         if ts.ndim != 1 or ts.shape[0] < 2:
