@@ -265,8 +265,9 @@ def _discussion(r: Results) -> str:
         "- Possible reasons, none of which this report can decide: a typo in Table 1 or 2 (a single printed value "
         "that is off), units (Table 1 prints K5 in kg/s; read here as 18 kN/m), a different initial condition "
         "(e.g. the upper body landing with a different velocity or pre-compressed springs rather than all masses "
-        "at rest length moving at v0), or a DADS-specific detail of the contact element. Issue 6 searches for the "
-        "smallest parameter change that reproduces the figures.",
+        "at rest length moving at v0), or a DADS-specific detail of the contact element. "
+        "`notebooks/published_figures.ipynb` uses the model's gradients to search for the smallest change to "
+        "Table 1 and v0 that would reproduce the published figures together, and reports what can and cannot be met.",
         "- The passive model does not leave the ground: after the active peak the GRF oscillates towards body "
         "weight, so no 380 ms contact time exists in the model. The paper's 'estimated 380 ms' was presumably "
         "extrapolated; the model gives nothing to compare it with.",
