@@ -330,10 +330,11 @@ best was kept. The tolerances (sigma), the contact-time surrogate and the penalt
 above."""
 
 
-def build(conclusions: str = "") -> nbformat.NotebookNode:
+def build(cells, conclusions: str = "") -> nbformat.NotebookNode:
+    """A notebook of ("md" | "code", source) cells; the markdown cell "CONCLUSIONS" becomes ``conclusions``."""
     nb = new_notebook()
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
-    for kind, src in CELLS:
+    for kind, src in cells:
         if kind == "md":
             nb.cells.append(new_markdown_cell(conclusions if src == "CONCLUSIONS" else src))
         else:
@@ -341,10 +342,15 @@ def build(conclusions: str = "") -> nbformat.NotebookNode:
     return nb
 
 
-if __name__ == "__main__":
-    nb = build(CONCLUSIONS)
+def write(cells, conclusions: str, name: str) -> None:
+    """Build, execute (unless --no-execute) and save notebooks/NAME with its outputs."""
+    nb = build(cells, conclusions)
     if "--no-execute" not in sys.argv:
         from nbclient import NotebookClient
 
         NotebookClient(nb, timeout=3000, kernel_name="python3", resources={"metadata": {"path": str(HERE)}}).execute()
-    nbformat.write(nb, HERE / "published_figures.ipynb")
+    nbformat.write(nb, HERE / name)
+
+
+if __name__ == "__main__":
+    write(CELLS, CONCLUSIONS, "published_figures.ipynb")

@@ -3,14 +3,6 @@
 Run: python notebooks/_published_posterior.py [--no-execute]
 """
 
-import sys
-from pathlib import Path
-
-import nbformat
-from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
-
-HERE = Path(__file__).parent
-
 CELLS = [
     (
         "md",
@@ -270,21 +262,7 @@ CONCLUSIONS = """## Conclusions (full run: 1000 NUTS samples after 400 warm-up s
   log m4 its posterior is improper, so it needs a proper prior first."""
 
 
-def build(conclusions: str) -> nbformat.NotebookNode:
-    nb = new_notebook()
-    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
-    for kind, src in CELLS:
-        if kind == "md":
-            nb.cells.append(new_markdown_cell(conclusions if src == "CONCLUSIONS" else src))
-        else:
-            nb.cells.append(new_code_cell(src))
-    return nb
-
-
 if __name__ == "__main__":
-    nb = build(CONCLUSIONS)
-    if "--no-execute" not in sys.argv:
-        from nbclient import NotebookClient
+    from _published_build import write
 
-        NotebookClient(nb, timeout=3000, kernel_name="python3", resources={"metadata": {"path": str(HERE)}}).execute()
-    nbformat.write(nb, HERE / "posterior.ipynb")
+    write(CELLS, CONCLUSIONS, "posterior.ipynb")

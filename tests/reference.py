@@ -27,7 +27,8 @@ def grf(x1, v1, shoe, area):
 def rhs(t, y, p, shoe, area):
     x1, x2, x3, x4, v1, v2, v3, v4 = y
     f = float(grf(x1, v1, shoe, area))
-    a1 = (p["m1"] * G - f - p["k1"] * (x1 - x3) - p["k2"] * (x1 - x2) - p["c1"] * (v1 - v3) - p["c2"] * (v1 - v2)) / p["m1"]
+    a1 = (p["m1"] * G - f - p["k1"] * (x1 - x3) - p["k2"] * (x1 - x2) - p["c1"] * (v1 - v3)
+          - p["c2"] * (v1 - v2)) / p["m1"]  # fmt: skip
     a2 = (p["m2"] * G + p["k2"] * (x1 - x2) - p["k3"] * (x2 - x3) + p["c2"] * (v1 - v2)) / p["m2"]
     a3 = (p["m3"] * G + p["k1"] * (x1 - x3) + p["k3"] * (x2 - x3) - (p["k4"] + p["k5"]) * (x3 - x4)
           + p["c1"] * (v1 - v3) - p["c4"] * (v3 - v4)) / p["m3"]  # fmt: skip
