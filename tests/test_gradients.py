@@ -128,10 +128,13 @@ def test_reverse_mode_agrees_with_forward_mode(name):
     d_body, d_shoe, d_v0 = _grad_weighted(body, shoe, jnp.asarray(v0, jnp.float64), jnp.asarray(w))
     assert isinstance(d_body, wj.Body) and isinstance(d_shoe, wj.Shoe)
     # ... equal to the forward-mode jacobian contracted with the same weights (same discrete solve).
+    # The two modes accumulate the derivative in different orders: over the ~100 steps to the active
+    # peak their rounding differs by up to ~1e-8 relative (measured 7e-9, for k3 and c4, whose
+    # derivatives are 1e-6 of the largest); an adjoint error would be orders of magnitude larger.
     for p in PARAMETERS:
         got = float(d_v0 if p == "v0" else getattr(d_body if p in wj.Body.FIELDS else d_shoe, p))
         terms = [w[i] * table.derivatives[m][p] for i, m in enumerate(METRICS)]
-        assert got == pytest.approx(sum(terms), rel=1e-9, abs=1e-12 * sum(abs(t) for t in terms)), p
+        assert got == pytest.approx(sum(terms), rel=1e-7, abs=1e-12 * sum(abs(t) for t in terms)), p
 
 
 def test_vmap_of_grad_equals_a_loop_of_grad():

@@ -171,8 +171,8 @@ def _first(mask):
 
 def _metrics_one(run: Run) -> Metrics:
     ts = run.ts
-    force, d1, _, _ = _flow_derivatives(run)
-    f, df = jax.vmap(force)(run.states), jax.vmap(d1)(run.states)
+    _, d1, _, _ = _flow_derivatives(run)
+    f, df = run.grf, jax.vmap(d1)(run.states)
     at = _derivatives_at(run)
     peak_at = lambda k: (f[jnp.clip(k, 0, f.shape[0] - 1)], df[jnp.clip(k, 0, f.shape[0] - 1)], at(k)[2])  # noqa: E731
     rate_at = lambda k: at(k)[1:]  # dF/dt, its slope and curvature  # noqa: E731

@@ -53,6 +53,7 @@ import optimistix as optx
 from ._contact import contact_force, unclipped_contact_force
 from ._params import Shoe
 from ._simulate import _save_count
+from ._solver import Tsit5
 
 #: Default striking mass (kg) and impact velocity (m/s): ASTM F1614 (8.5 kg dropped 50 mm).
 DEFAULT_MASS = 8.5
@@ -195,7 +196,7 @@ def solve_pendulum(
     t1 = ts[-1]
     solution = diffrax.diffeqsolve(
         diffrax.ODETerm(_vector_field),
-        diffrax.Tsit5(),
+        Tsit5(),
         t0=0.0,
         t1=t1,
         dt0=None,

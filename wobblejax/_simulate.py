@@ -12,6 +12,7 @@ import numpy as np
 
 from ._model import ground_force, touchdown_state, vector_field
 from ._params import Body, Shoe
+from ._solver import Tsit5
 
 #: Per-member status codes of a Run (``run.status``); 0 is success.
 STATUS = {0: "ok", 1: "invalid input", 2: "maximum number of solver steps reached", 3: "solver failed"}
@@ -93,7 +94,7 @@ def _solve(
     ts = jnp.linspace(0.0, t1, n_save) if ts is None else ts
     solution = diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field),
-        diffrax.Tsit5(),
+        Tsit5(),
         t0=0.0,
         t1=t1,
         dt0=None,
@@ -122,7 +123,7 @@ def _solve(
         ),
     )
     states = jnp.where(status == 0, ys, jnp.nan)
-    grf = ground_force(states, safe_body, safe_shoe, safe_area)
+    grf = ground_force(states, body, shoe, area)  # the metrics' own expression: computed once
     return Run(
         ts=ts,
         states=states,
