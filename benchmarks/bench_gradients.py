@@ -1,8 +1,8 @@
 """Cost of gradients of the impact peak (issue 4), written to benchmarks/results_gradients.md.
 
 1. One full gradient (12 body + 5 shoe + v0 = 18 inputs) against one forward simulation + metrics
-   (goal: <= 4x), reverse mode (jax.grad, RecursiveCheckpointAdjoint) and forward mode (jax.jacfwd,
-   ForwardMode, 18 tangents).
+   (goal: <= 4x): ``wj.gradient`` in its default forward mode (jax.jacfwd, ForwardMode, 18 tangents)
+   and in reverse mode (jax.grad, RecursiveCheckpointAdjoint).
 2. A batch of gradients (jax.vmap of jax.grad) against central finite differences with scipy
    (36 DOP853 solves per gradient; goal: >= 50x faster per gradient).
 
@@ -53,19 +53,10 @@ def single(save_dt):
     def forward(body, shoe, v0):
         return wj.metrics(wj.simulate(body, shoe, v0=v0, save_dt=save_dt)).impact_peak
 
-    @jax.jit
-    def jacfwd(body, shoe, v0):
-        f = lambda b, s, v: (
-            wj.metrics(  # noqa: E731
-                wj.simulate(b, s, v0=v, save_dt=save_dt, adjoint=diffrax.ForwardMode())
-            ).impact_peak
-        )
-        return jax.jacfwd(f, argnums=(0, 1, 2))(body, shoe, v0)
-
     t_fwd = timeit(forward, body, shoe, v0)
-    t_rev = timeit(lambda b, s, v: gradient(b, s, v, save_dt=save_dt), body, shoe, v0)
-    t_jf = timeit(jacfwd, body, shoe, v0)
-    return t_fwd, t_rev, t_jf
+    t_grad = timeit(lambda b, s, v: gradient(b, s, v, save_dt=save_dt), body, shoe, v0)
+    t_rev = timeit(lambda b, s, v: gradient(b, s, v, save_dt=save_dt, mode="reverse"), body, shoe, v0)
+    return t_fwd, t_grad, t_rev
 
 
 def _batch(n, seed=0):
@@ -126,10 +117,10 @@ def main():
 
     rows = []
     for save_dt in (1e-4, 5e-4):
-        t_fwd, t_rev, t_jf = single(save_dt)
-        rows.append((save_dt, t_fwd, t_rev, t_jf))
-        print(f"save_dt {save_dt:g}: forward {t_fwd * 1e3:.2f} ms, grad {t_rev * 1e3:.2f} ms "
-              f"({t_rev / t_fwd:.1f}x), jacfwd {t_jf * 1e3:.2f} ms ({t_jf / t_fwd:.1f}x)")  # fmt: skip
+        t_fwd, t_grad, t_rev = single(save_dt)
+        rows.append((save_dt, t_fwd, t_grad, t_rev))
+        print(f"save_dt {save_dt:g}: forward {t_fwd * 1e3:.2f} ms, gradient {t_grad * 1e3:.2f} ms "
+              f"({t_grad / t_fwd:.1f}x), reverse {t_rev * 1e3:.2f} ms ({t_rev / t_fwd:.1f}x)")  # fmt: skip
     per_grad, fd, err = batch(args.batch, args.fd_members)
     print(f"batch of {args.batch}: {per_grad * 1e3:.2f} ms per gradient; scipy FD {fd[1e-7] * 1e3:.0f} ms "
           f"(rtol 1e-7), {fd[1e-10] * 1e3:.0f} ms (rtol 1e-10) per gradient")  # fmt: skip
@@ -151,18 +142,24 @@ def main():
         "",
         "### One gradient w.r.t. all 18 inputs vs one forward simulation + metrics (goal <= 4x)",
         "",
-        "| save_dt | forward | grad (reverse, RecursiveCheckpointAdjoint) | ratio "
-        "| jacfwd (ForwardMode, 18 tangents) | ratio |",
+        "| save_dt | forward | `wj.gradient` (forward mode, 18 tangents; the default) | ratio "
+        "| `wj.gradient(mode=\"reverse\")` (RecursiveCheckpointAdjoint) | ratio |",
         "|---|---|---|---|---|---|",
     ]
-    for save_dt, t_fwd, t_rev, t_jf in rows:
-        lines.append(f"| {save_dt * 1e3:g} ms | {t_fwd * 1e3:.2f} ms | {t_rev * 1e3:.2f} ms | {t_rev / t_fwd:.1f}x "
-                     f"| {t_jf * 1e3:.2f} ms | {t_jf / t_fwd:.1f}x |")  # fmt: skip
+    for save_dt, t_fwd, t_grad, t_rev in rows:
+        lines.append(f"| {save_dt * 1e3:g} ms | {t_fwd * 1e3:.2f} ms | {t_grad * 1e3:.2f} ms "
+                     f"| **{t_grad / t_fwd:.1f}x** | {t_rev * 1e3:.2f} ms | {t_rev / t_fwd:.1f}x |")  # fmt: skip
+    default = rows[0]  # simulate's default 0.1 ms grid
     lines += [
+        "",
+        f"At simulate's defaults one full gradient costs {default[2] / default[1]:.1f}x one forward run "
+        f"({'meets' if default[2] / default[1] <= 4 else 'misses'} the <= 4x goal). Forward mode wins here: 18 "
+        "tangents of an 8-component state ride along the one solve, while the reverse sweep re-runs and "
+        "transposes every step through checkpoints (see `wobblejax/_sensitivity.py`).",
         "",
         "### A batch of gradients vs central finite differences with scipy (goal >= 50x)",
         "",
-        f"- `jax.jit(jax.vmap(gradient))` over {args.batch} random parameter sets: "
+        f"- `jax.jit(jax.vmap(gradient))` (forward mode) over {args.batch} random parameter sets: "
         f"{per_grad * 1e3:.2f} ms per gradient.",
         f"- Central differences (36 DOP853 solves, relative step 1e-4), {args.fd_members} members timed:",
         f"  {fd[1e-7] * 1e3:.0f} ms per gradient at the simulator's tolerance (rtol 1e-7) -> "

@@ -72,13 +72,40 @@ Measured during development on this machine (2 shared cores, noisy: +-30% betwee
    metrics refine peaks on a quintic Hermite interpolant built from the exact time derivatives of the GRF at
    each sample, which is 6th order and so more accurate than the Tsit5 step that produced the samples; the
    solver's ~110-160 steps replace the 1301 interpolated samples. 2.3x over the coarse grid, with peaks still
-   within 1e-5 of DOP853 (`tests/test_sweep.py`); members needing more steps than the buffer (512 per 0.25 s)
-   are flagged with status 2, never silently truncated. Chunks of 512 per device were the best of 256-4096.
+   within 1e-5 of DOP853 (`tests/test_sweep.py`); members needing more steps than the buffer are flagged
+   with status 2, never silently truncated. Chunks of 512 per device were the best of 256-4096.
+
+Then, profiling one compiled chunk (512 members, one device, per member): solve 118 us, metrics 33 us,
+131 us in all. A vmapped diffrax Tsit5 solve with constant parameters saving only the end state took 63 us,
+a hand-written Dormand-Prince loop in plain JAX (same model, same tolerance) 43 us, and the numba kernel 43 us
+per member on one core at rtol 1e-6: XLA's batched arithmetic is not the limit; overheads are.
+
+9. **The contact law as `exp(p log x)` with shared logarithms** (`_contact.py`): `x^b`, `x^d` and `|v|^e`
+   were three `pow` calls per evaluation; `pow` costs ~11 ns per float64 on this CPU, one log and two exps
+   together ~4.5 ns, and the derivatives (`p x^p / x`) reuse the exponentials. The solve went 118 -> 77 us per
+   member, the metrics 33 -> 20 us (chunk 131 -> 100 us); and the metrics reuse the run's GRF instead of
+   recomputing it (chunk 100 -> 92 us). Results: the same to rounding; forward- and reverse-mode derivatives
+   now agree to ~1e-8 instead of 1e-14 (they accumulate in different orders), far inside the 1e-5 checks.
+10. **Unrolled Runge-Kutta stages** (`_solver.py`): diffrax's generic Runge-Kutta step runs the 7 stages as an
+   inner `while_loop` (it serves implicit and SDE methods too); the same Tsit5 tableau written as straight-line
+   code inside diffrax's own loop, controller and saving: solve 69 -> 42 us per member (chunk 92 -> 66 us),
+   same step counts, same solution to within the tolerance (`tests/test_solver.py`).
+11. **A tighter step buffer**: the metrics read every buffer row, used or not; 256 rows per 0.25 s instead of
+   512: chunk 66 -> 57 us per member. A member needing more steps is rerun at simulate's own limit (20,000
+   steps) instead of failing, so it costs one more (small) compile only when it happens.
+
+12. **Tried, not adopted: Dopri8** (8th order, 13 stages) with the same unrolled step: 41 steps instead of 111
+   at rtol 1e-7, solve 42 -> 33 us per member, chunk 57 -> 46 us. It would change the integrator whose accuracy
+   the core issue validated, and simulate's uniform grid then differs from the batch's at 1e-12 rather than
+   bit for bit; left for a session that re-validates every accuracy contract with it. It would not close the
+   gap to the numba kernel either.
 
 **Against the goals**: the table above is the measurement. The numba kernel was given the same step-based
 peak extraction (its fastest form) as well as the grid form; the ratio in the first rows is against the
-faster one. The per-step cost of diffrax's vmapped while-loop (controller, solver state, buffers, all in
-lockstep) is what remains between wobblejax and a hand-written scalar kernel on the CPU.
+faster one. It also runs at rtol 1e-6 (the issue's setting), where wobblejax keeps its default 1e-7, which the
+core issue's 1e-5 peak accuracy needs (rtol 1e-6 gave 2.3e-5): about 1.3x more steps for wobblejax. What remains
+on top is the per-step cost of diffrax's vmapped while-loop (controller, solver state, buffers, all in
+lockstep): ~0.4 us per member and step against ~0.3 us for a bare loop.
 """
 
 HOWTO = """## Running sweeps at scale (text for the README)
@@ -105,6 +132,7 @@ res.to_csv("v0.csv"); res.plot("v0.png")
 
 GRID_SAVE_DT = 2.5e-4  # s, after the 50 ms impact window, for the grid-based competitors
 RTOL_COMPILED = 1e-6  # the compiled kernel's and scipy's tolerance (issue 3)
+REPEAT = 3  # timings are the best of 3 warm runs (the shared machine is noisy), naive diffrax's one
 ATOL_COMPILED = 1e-10
 
 
@@ -138,7 +166,7 @@ def run_wobblejax(v0s, *, devices=None, save_dt=_sweep.BATCH_SAVE_DT, chunk_size
     ndev = len(devices or jax.devices())
     warm = min(len(v0s), (chunk_size or _sweep.MEMBERS_PER_DEVICE * ndev))
     wj.simulate_batch(body, shoe, v0s[:warm], **kw)  # compile the chunk shape
-    seconds, res = _timed(lambda: wj.simulate_batch(body, shoe, v0s, **kw))
+    seconds, res = _timed(lambda: wj.simulate_batch(body, shoe, v0s, **kw), repeat=REPEAT)
     return seconds, res
 
 
@@ -159,12 +187,12 @@ def run_naive(v0s):
     return seconds, m
 
 
-def run_numba(v0s, ts, at_steps=False):
+def run_numba(v0s, ts, at_steps=False, rtol=RTOL_COMPILED):
     p = nk.param_vector(ref.TABLE1, ref.HARD)
     params = np.tile(p, (len(v0s), 1))
-    nk.simulate_batch(params[:4], v0s[:4], ts, RTOL_COMPILED, ATOL_COMPILED, at_steps)  # compile
-    seconds, out = _timed(lambda: nk.simulate_batch(params, v0s, ts, RTOL_COMPILED, ATOL_COMPILED, at_steps),
-                          repeat=2)  # fmt: skip
+    nk.simulate_batch(params[:4], v0s[:4], ts, rtol, ATOL_COMPILED, at_steps)  # compile
+    seconds, out = _timed(lambda: nk.simulate_batch(params, v0s, ts, rtol, ATOL_COMPILED, at_steps),
+                          repeat=REPEAT)  # fmt: skip
     return seconds, out
 
 
@@ -232,9 +260,10 @@ def main(argv=None) -> int:
     print(f"wobblejax batch: {t_wj:.2f} s", flush=True)
     t_nb_grid, nb = run_numba(v0s, ts)
     t_nb, nb_steps = run_numba(v0s, ts, at_steps=True)
+    t_nb7, nb7 = run_numba(v0s, ts, at_steps=True, rtol=1e-7)
     print(f"numba DP5(4):    {t_nb_grid:.2f} s on the grid, {t_nb:.2f} s at its steps", flush=True)
     sub = v0s[np.linspace(0, n_main - 1, n_scipy).round().astype(int)]
-    t_sp_sub, sp = run_scipy(sub, ts)
+    t_sp_sub, sp = min((run_scipy(sub, ts) for _ in range(REPEAT)), key=lambda r: r[0])
     t_sp = t_sp_sub * n_main / n_scipy
     print(f"scipy loop:      {t_sp_sub:.2f} s for {n_scipy} -> {t_sp:.1f} s for {n_main}", flush=True)
     t_nv, nv = run_naive(np.linspace(0.2, 1.2, n_naive))
@@ -305,6 +334,8 @@ def main(argv=None) -> int:
         f"devices) | {n_main} | {t_wj:.2f} | {thr(n_main, t_wj):,.0f} | 1 |",
         f"| numba Dormand-Prince 5(4), rtol 1e-6, `prange` over {os.cpu_count()} cores, peaks from its own "
         f"steps | {n_main} | {t_nb:.2f} | {thr(n_main, t_nb):,.0f} | **{t_nb / t_wj:.2f}x** |",
+        f"| the same numba kernel at wobblejax's rtol 1e-7 (same tolerance), peaks from its own steps | {n_main} | "
+        f"{t_nb7:.2f} | {thr(n_main, t_nb7):,.0f} | {t_nb7 / t_wj:.2f}x |",
         f"| the same numba kernel sampling a {len(ts)}-point grid with its dense output | {n_main} | "
         f"{t_nb_grid:.2f} | {thr(n_main, t_nb_grid):,.0f} | {t_nb_grid / t_wj:.2f}x |",
         f"| scipy `solve_ivp` RK45, rtol 1e-6, Python loop ({n_scipy} members, extrapolated) | {n_main} | "
@@ -312,7 +343,11 @@ def main(argv=None) -> int:
         f"| naive diffrax: one `vmap` over the whole batch, dense SaveAt (2501 samples), one device | {n_naive} | "
         f"{t_nv:.2f} | {thr(n_naive, t_nv):,.0f} | **{t_nv_scaled / t_wj:.1f}x** |",
         "",
-        "Ratios are wobblejax throughput / the other's throughput (goals: >= 1.0x numba, >= 200x scipy).",
+        "Ratios are wobblejax throughput / the other's throughput (goals: >= 1.0x numba, >= 200x scipy). "
+        "wobblejax, numba and scipy: best of 3 warm runs; naive diffrax (10 s): one. "
+        "Mean accepted steps per member: wobblejax "
+        f"{np.mean(res.num_steps):.0f}, numba {np.mean(nb_steps[:, 4]):.0f} at rtol 1e-6 and "
+        f"{np.mean(nb7[:, 4]):.0f} at 1e-7.",
         "",
         "Agreement of the peaks (same model, different integrators): "
         f"numba (grid) vs wobblejax impact {d_nb_imp:.1e}, active {d_nb_act:.1e}, numba (steps) impact "

@@ -141,18 +141,37 @@ def test_vmap_of_grad_equals_a_loop_of_grad():
     m1, v0 = jnp.array([4.15, 6.15, 8.15]), jnp.array([0.5, 0.6, 0.8])
     bodies = wj.Body(m1=m1, **{f: jnp.full(3, getattr(wj.Body(), f)) for f in wj.Body.FIELDS if f != "m1"})
     shoe = wj.Shoe.soft()
-    # gradient(): jax.grad with the reverse adjoint, batched by jax.vmap (a batch of gradients) ...
+    # gradient() (forward mode by default), batched by jax.vmap: a batch of gradients ...
     value, d_body, d_shoe, d_v0 = jax.vmap(gradient, in_axes=(0, None, 0))(bodies, shoe, v0)
     assert isinstance(d_body, wj.Body) and d_body.m1.shape == (3,)
     impact_only = jnp.asarray(np.eye(len(METRICS))[METRICS.index("impact_peak")])
-    for i in range(3):  # ... equals one jax.grad call per member (impact peak alone)
-        single_body, single_shoe, single_v0 = _grad_weighted(wj.Body(m1=m1[i]), shoe, v0[i], impact_only)
+    for i in range(3):
+        # ... equals one gradient() call per member (the same computation, to rounding) ...
+        single = gradient(wj.Body(m1=m1[i]), shoe, v0[i])
+        np.testing.assert_allclose(value[i], single[0], rtol=1e-12)
         for f in wj.Body.FIELDS:
-            np.testing.assert_allclose(getattr(d_body, f)[i], getattr(single_body, f), rtol=1e-10, atol=0)
+            np.testing.assert_allclose(getattr(d_body, f)[i], getattr(single[1], f), rtol=1e-10, atol=0)
         for f in wj.Shoe.FIELDS:
-            np.testing.assert_allclose(getattr(d_shoe, f)[i], getattr(single_shoe, f), rtol=1e-10, atol=0)
-        np.testing.assert_allclose(d_v0[i], single_v0, rtol=1e-10)
+            np.testing.assert_allclose(getattr(d_shoe, f)[i], getattr(single[2], f), rtol=1e-10, atol=0)
+        np.testing.assert_allclose(d_v0[i], single[3], rtol=1e-10)
+        # ... and one plain jax.grad call (reverse mode; rounding differs, see the test above).
+        rev_body, rev_shoe, rev_v0 = _grad_weighted(wj.Body(m1=m1[i]), shoe, v0[i], impact_only)
+        for f in wj.Body.FIELDS:
+            np.testing.assert_allclose(getattr(d_body, f)[i], getattr(rev_body, f), rtol=1e-7, atol=0)
+        for f in wj.Shoe.FIELDS:
+            np.testing.assert_allclose(getattr(d_shoe, f)[i], getattr(rev_shoe, f), rtol=1e-7, atol=0)
+        np.testing.assert_allclose(d_v0[i], rev_v0, rtol=1e-7)
     assert np.all(np.diff(np.asarray(d_body.m1)) != 0), "the members should differ"
+
+
+def test_gradient_modes_agree_and_bad_mode_is_refused():
+    forward = gradient(wj.Body(), wj.Shoe.hard(), 0.6)
+    reverse = gradient(wj.Body(), wj.Shoe.hard(), 0.6, mode="reverse")
+    np.testing.assert_allclose(forward[0], reverse[0], rtol=1e-12)
+    for a, b in zip(jax.tree_util.tree_leaves(forward[1:]), jax.tree_util.tree_leaves(reverse[1:]), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-7, atol=0)
+    with pytest.raises(ValueError, match="mode must be"):
+        gradient(wj.Body(), wj.Shoe.hard(), 0.6, mode="sideways")
 
 
 @pytest.mark.parametrize("v0", [0.6, 1e-3, 0.0])

@@ -123,6 +123,20 @@ def test_failing_members_are_flagged_and_the_rest_finish():
     np.testing.assert_allclose(res.metrics.impact_peak[0], m.impact_peak, rtol=1e-6)
 
 
+def test_member_outgrowing_the_default_step_buffer_is_rerun_not_failed():
+    # c1 = 3e4 N s/m needs ~580 steps for 0.25 s, more than the default buffer (256): the batch reruns
+    # that member with simulate's own step limit instead of flagging it.
+    c1 = np.array([300.0, 3e4, 300.0, 300.0])
+    res = wj.simulate_batch(wj.Body(c1=c1), wj.Shoe.hard(), np.array([0.5, 0.6, 0.7, 0.8]), chunk_size=CHUNK)
+    assert res.status.tolist() == [0, 0, 0, 0]
+    assert res.num_steps[1] > _sweep._settings(0.25, 2.0, None, 1e-7, 1e-10, None)["max_steps"] > res.num_steps[0]
+    for i in range(4):
+        m, status = _single(wj.Body(c1=float(c1[i])), wj.Shoe.hard(), 0.5 + 0.1 * i)
+        assert status == 0
+        np.testing.assert_allclose(res.metrics.impact_peak[i], m.impact_peak, rtol=1e-6)
+        np.testing.assert_allclose(res.metrics.active_peak[i], m.active_peak, rtol=1e-6)
+
+
 def test_bad_sweep_arguments_raise_one_line_errors(tmp_path):
     with pytest.raises(ValueError, match="unknown sweep parameter 'k9'"):
         wj.sweep(k9=[1.0])

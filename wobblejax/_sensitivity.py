@@ -1,17 +1,21 @@
 """Local (derivatives, elasticities) and global (Sobol) sensitivity of the GRF metrics.
 
 The gradients flow through the one solve path, ``metrics(simulate(...))``: no second model, no finite
-differences. Two diffrax adjoints, chosen for the shape of the derivative:
+differences. Both diffrax adjoints differentiate the solver's own steps (discretise-then-optimise),
+so a derivative is the exact derivative of the computed metric, which is what the finite-difference
+tests check. Which one to use is a question of cost, and was measured (benchmarks/RESULTS.md):
 
-* ``jax.jacfwd`` with ``diffrax.ForwardMode()`` for the sensitivity table: a few metrics with
-  respect to 18 inputs. Forward mode carries the 18 tangents along the one forward solve, so every
-  metric comes from the same pass; no solution history has to be stored or recomputed.
-* ``jax.grad`` with ``diffrax.RecursiveCheckpointAdjoint()`` (the default of ``simulate``) for one
-  scalar metric: one backward sweep gives the derivative with respect to every input at once, and
-  its cost does not grow with the number of inputs. ``RecursiveCheckpointAdjoint`` differentiates
-  the solver's own steps (discretise-then-optimise), so the gradient is the exact derivative of the
-  computed metric, which is what the finite-difference tests check; it does not support forward
-  mode, which is why the table uses ``ForwardMode``.
+* ``jax.jacfwd`` with ``diffrax.ForwardMode()``, the default here (``gradient``, ``sensitivity``):
+  forward mode carries one tangent per input along the one forward solve, so all metrics come from
+  the same pass and no solution history is stored or recomputed. With 18 inputs and an 8-component
+  state, the 18 tangents are cheap next to the per-step cost of the solve: one full gradient costs
+  ~2.5x one forward simulation on the CPU.
+* ``jax.grad`` with ``diffrax.RecursiveCheckpointAdjoint()`` (the default adjoint of ``simulate``,
+  and ``gradient(mode="reverse")``): one backward sweep for any number of inputs, which is the right
+  choice for a scalar metric of many inputs; here its sweep re-runs and transposes every step
+  through checkpoints and costs 5-8x a forward simulation, so it loses to 18 tangents. It stays the
+  default of ``simulate``, so that a plain ``jax.grad`` through the API works; it does not support
+  forward mode, which is why forward derivatives pass ``ForwardMode``.
 """
 
 from __future__ import annotations
@@ -96,6 +100,13 @@ def _jacobian_forward(body, shoe, v0, area, rtol, atol, names, t1, save_dt, max_
 
 
 @eqx.filter_jit
+def _gradient_forward(body, shoe, v0, area, rtol, atol, name, t1, save_dt, max_steps):
+    values, d_body, d_shoe, d_v0 = _jacobian_forward(body, shoe, v0, area, rtol, atol, (name,), t1, save_dt, max_steps)
+    first = lambda x: x[..., 0]  # noqa: E731  (the one metric's row)
+    return first(values), jax.tree_util.tree_map(first, d_body), jax.tree_util.tree_map(first, d_shoe), first(d_v0)
+
+
+@eqx.filter_jit
 def _gradient_reverse(body, shoe, v0, area, rtol, atol, name, t1, save_dt, max_steps):
     def f(body, shoe, v0):
         out = _metric_vector(body, shoe, v0, (name,), area, rtol, atol, t1=t1, save_dt=save_dt,
@@ -117,6 +128,7 @@ def gradient(
     v0=0.6,
     metric: str = "impact_peak",
     *,
+    mode: str = "forward",
     t1: float = 0.25,
     area=2.0,
     save_dt: float = DEFAULT_SAVE_DT,
@@ -124,15 +136,21 @@ def gradient(
     atol=DEFAULT_ATOL,
     max_steps: int = DEFAULT_MAX_STEPS,
 ):
-    """Value and reverse-mode gradient of one metric: ``(value, d_body, d_shoe, d_v0)``.
+    """Value and gradient of one metric: ``(value, d_body, d_shoe, d_v0)``.
 
     ``d_body`` is a :class:`Body` whose fields are d metric / d field (metric unit per field unit),
-    ``d_shoe`` a :class:`Shoe` likewise, ``d_v0`` per m/s. One backward sweep
-    (``RecursiveCheckpointAdjoint``) gives all 18 derivatives. jit-compiled once per metric and
-    shape; vmap-able over batched Body/Shoe/v0 (a batch of gradients).
+    ``d_shoe`` a :class:`Shoe` likewise, ``d_v0`` per m/s. ``mode="forward"`` (default: 18 tangents
+    along one solve, the cheaper here) or ``"reverse"`` (one backward sweep); both give the same
+    derivatives (see the module docstring for the measured costs). jit-compiled once per metric,
+    mode and shape; vmap-able over batched Body/Shoe/v0 (a batch of gradients).
     """
     (name,) = _check_metrics(metric)
-    return _gradient_reverse(body, shoe, *_arrays(v0, area, rtol, atol), name, t1, save_dt, max_steps)
+    arrays = _arrays(v0, area, rtol, atol)
+    if mode == "reverse":
+        return _gradient_reverse(body, shoe, *arrays, name, t1, save_dt, max_steps)
+    if mode != "forward":
+        raise ValueError(f"mode must be 'forward' or 'reverse', got {mode!r}")
+    return _gradient_forward(body, shoe, *arrays, name, t1, save_dt, max_steps)
 
 
 class SensitivityTable:
@@ -192,21 +210,14 @@ def sensitivity(
     """Derivatives and elasticities of GRF metrics with respect to all 18 inputs (12 body, 5 shoe, v0).
 
     Forward mode (``jax.jacfwd`` with ``diffrax.ForwardMode()``): all metrics from one solve carrying
-    18 tangents. A single metric uses reverse mode instead (one backward sweep). A metric that does
-    not exist for this parameter set (e.g. no impact peak) has NaN derivatives.
+    18 tangents. A metric that does not exist for this parameter set (e.g. no impact peak) has NaN
+    derivatives.
     """
     names = _check_metrics(metrics)
-    arrays = _arrays(v0, area, rtol, atol)
-    if len(names) == 1:
-        value, d_body, d_shoe, d_v0 = _gradient_reverse(body, shoe, *arrays, names[0], t1, save_dt, max_steps)
-        values = jnp.reshape(value, (1,))
-        pick = lambda tree, n: jnp.reshape(getattr(tree, n), (1,))  # noqa: E731
-        d_v0 = jnp.reshape(d_v0, (1,))
-    else:
-        values, d_body, d_shoe, d_v0 = _jacobian_forward(body, shoe, *arrays, names, t1, save_dt, max_steps)
-        pick = getattr
-    columns = {n: np.asarray(pick(d_body, n)) for n in Body.FIELDS}
-    columns.update({n: np.asarray(pick(d_shoe, n)) for n in Shoe.FIELDS})
+    values, d_body, d_shoe, d_v0 = _jacobian_forward(body, shoe, *_arrays(v0, area, rtol, atol), names, t1, save_dt,
+                                                     max_steps)  # fmt: skip
+    columns = {n: np.asarray(getattr(d_body, n)) for n in Body.FIELDS}
+    columns.update({n: np.asarray(getattr(d_shoe, n)) for n in Shoe.FIELDS})
     columns["v0"] = np.asarray(d_v0)
     values = np.asarray(values)
     table_values = {m: float(values[i]) for i, m in enumerate(names)}

@@ -26,7 +26,7 @@ import numpy as np
 from ._metrics import IMPACT_WINDOW, METRIC_KEYS, Metrics, _metrics_one
 from ._model import touchdown_state
 from ._params import Body, Shoe
-from ._simulate import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_SAVE_DT, STATUS, _solve, simulate
+from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, DEFAULT_SAVE_DT, STATUS, _solve, simulate
 
 #: Grid names besides the Body and Shoe fields: touchdown velocity (m/s) and the mass ratios of
 #: section 2, r_lm = m1/m2 at constant m1 + m2 and r_um = m3/m4 at constant m3 + m4.
@@ -44,9 +44,11 @@ MEMBERS_PER_DEVICE = 512
 #: benchmarks/RESULTS.md). A float ``save_dt`` instead saves at ``save_times(t1, save_dt)``: 0.1 ms
 #: in the 50 ms impact window, ``save_dt`` after it; ``save_dt=1e-4`` is simulate's own grid.
 BATCH_SAVE_DT = None
-#: Step buffer of the batch path when ``max_steps`` is not given: 512 rows per 0.25 s simulated
-#: (Table 1 takes 110-160 steps for 0.25 s); a member needing more is flagged (status 2).
-BATCH_STEPS_PER_SECOND = 2048
+#: Step buffer of the batch path when ``max_steps`` is not given: 256 rows per 0.25 s simulated
+#: (Table 1 takes 110-160 steps for 0.25 s). The metrics read every row, so a tight buffer is
+#: faster (1.15x against 512 rows); a member that needs more steps is rerun with simulate's own
+#: limit (``DEFAULT_MAX_STEPS``), so it fails (status 2) only where simulate would.
+BATCH_STEPS_PER_SECOND = 1024
 FINE_DT = DEFAULT_SAVE_DT
 FINE_UNTIL = IMPACT_WINDOW
 
@@ -124,7 +126,19 @@ def _compute_chunk(members: dict[str, np.ndarray], settings: dict, mesh) -> dict
         from jax.experimental import multihost_utils
 
         tree = multihost_utils.process_allgather(tree, tiled=True)
-    return {k: np.asarray(v) for k, v in tree.items()}
+    part = {k: np.array(v) for k, v in tree.items()}
+    # Members that outgrew the default step buffer run again with the larger limit (every process
+    # sees the same gathered status, so all of them take this branch together).
+    short = np.flatnonzero(part["status"] == 2)
+    if settings["retry_max_steps"] and short.size:
+        ndev = mesh.devices.size
+        size = int(math.ceil((1 << (short.size - 1).bit_length()) / ndev) * ndev)
+        rows = np.concatenate([short, np.repeat(short[-1:], size - short.size)])
+        larger = {**settings, "max_steps": settings["retry_max_steps"], "retry_max_steps": 0}
+        again = _compute_chunk({k: v[rows] for k, v in members.items()}, larger, mesh)
+        for k in part:
+            part[k][short] = again[k][: short.size]
+    return part
 
 
 # --------------------------------------------------------------------------------------------
@@ -520,8 +534,10 @@ def _settings(t1, area, save_dt, rtol, atol, max_steps) -> dict:
     from ._simulate import _save_count
 
     _save_count(t1, t1 if save_dt is None else save_dt)  # validates t1 and save_dt with simulate's messages
+    retry_max_steps = 0  # a max_steps given by the user is the limit
     if max_steps is None:
-        max_steps = max(512, math.ceil(BATCH_STEPS_PER_SECOND * float(t1)))
+        max_steps = max(256, math.ceil(BATCH_STEPS_PER_SECOND * float(t1)))
+        retry_max_steps = max(DEFAULT_MAX_STEPS, 16 * max_steps)
     for name, value in (("area", area), ("rtol", rtol), ("atol", atol)):
         v = float(value)
         if not (math.isfinite(v) and v > 0):
@@ -530,7 +546,7 @@ def _settings(t1, area, save_dt, rtol, atol, max_steps) -> dict:
         raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
     return dict(t1=float(t1), area=float(area), save_dt=None if save_dt is None else float(save_dt),
                 rtol=float(rtol), atol=float(atol),
-                max_steps=int(max_steps))  # fmt: skip
+                max_steps=int(max_steps), retry_max_steps=retry_max_steps)  # fmt: skip
 
 
 def simulate_batch(
@@ -559,7 +575,8 @@ def simulate_batch(
         bodies, shoes, v0s: the members; scalars broadcast. Bodies/Shoes with out-of-range values
             can be built with ``jax.tree_util.tree_map`` from valid ones (they become status 1).
         t1, area, rtol, atol: as in :func:`wobblejax.simulate`.
-        max_steps: solver step limit, also the length of the step buffer; default 512 per 0.25 s.
+        max_steps: solver step limit, also the length of the step buffer; default 256 per 0.25 s,
+            with members that need more rerun at simulate's limit (20,000 steps).
         save_dt: None (default) samples the trajectory at the solver's own steps, which is all the
             metrics need (see ``BATCH_SAVE_DT``); a float saves on ``save_times(t1, save_dt)``
             instead, and 1e-4 gives simulate's own uniform grid, bit for bit.
