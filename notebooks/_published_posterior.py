@@ -248,15 +248,15 @@ print(f"notebook wall time {time.perf_counter() - t_start:.0f} s")""",
 CONCLUSIONS = """## Conclusions (full run: 1000 NUTS samples after 400 warm-up steps, per fit)
 
 * **For these fits the Laplace intervals match the posterior.** For all nine parameters the NUTS 95% interval
-  is within 6% of the Laplace width (ratios 0.94-1.06) and overlaps it almost entirely. The posterior
-  correlations match too (shoe a-b +0.997 / +0.996; body k1-k2 -0.89 / -0.90). There were no divergences, and
-  the effective sample sizes were 540-960 of 1000. The one visible difference: k2 of the body fit (the
-  loosest, about a factor 1.8 wide) has a heavier lower tail, so its NUTS interval [4060, 7393] N/m sits about
-  5% below the Laplace one [4356, 7668].
+  is within 9% of the Laplace width (ratios 0.91-1.07) and overlaps it almost entirely. The posterior
+  correlations match too (shoe a-b +0.997 / +0.997; body k1-k2 -0.89 / -0.90). There were no divergences, and
+  the effective sample sizes were 570-780 of 1000. The one visible difference: k2 of the body fit (the
+  loosest, about a factor 1.8 wide) has a heavier lower tail, so its NUTS interval [3957, 7336] N/m sits about
+  5-9% below the Laplace one [4356, 7668].
 * **Both cover the truth** for every parameter of both fits (c1 of the body fit sits near the lower edge).
-* **Cost.** The Laplace intervals come free with a fit (milliseconds, warm). NUTS took about 3 minutes for the
-  shoe (because a and b are nearly collinear, each sample needs about 40 leapfrog steps, each one a pendulum
-  solve with gradients) and under a minute for the body. For well-determined fits like these the Laplace
+* **Cost.** The Laplace intervals come free with a fit (milliseconds, warm). NUTS took about 75 s for the
+  shoe (because a and b are nearly collinear, each sample needs about 45 leapfrog steps, each one a pendulum
+  solve with gradients) and about 20 s for the body. For well-determined fits like these the Laplace
   intervals are enough. NUTS pays off where a fit reports a parameter as poorly determined (e.g. m4 and c4 over
   the first 30 ms, whose Laplace intervals are unbounded). That case is not sampled here: with a flat prior on
   log m4 its posterior is improper, so it needs a proper prior first."""
