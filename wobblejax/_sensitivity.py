@@ -13,7 +13,7 @@ tests check. Which one to use is a question of cost, and was measured (benchmark
 * ``jax.grad`` with ``diffrax.RecursiveCheckpointAdjoint()`` (the default adjoint of ``simulate``,
   and ``gradient(mode="reverse")``): one backward sweep for any number of inputs, which is the right
   choice for a scalar metric of many inputs; here its sweep re-runs and transposes every step
-  through checkpoints and costs 8-10x a forward simulation, so it loses to 18 tangents. It stays the
+  through checkpoints and costs 8-14x a forward simulation, so it loses to 18 tangents. It stays the
   default of ``simulate``, so that a plain ``jax.grad`` through the API works; it does not support
   forward mode, which is why forward derivatives pass ``ForwardMode``.
 """
