@@ -34,9 +34,12 @@ EXTRA_NAMES = ("v0", "r_lm", "r_um")
 GRID_NAMES = Body.FIELDS + Shoe.FIELDS + EXTRA_NAMES
 UNITS = {**Body.UNITS, **Shoe.UNITS, "v0": "m/s", "r_lm": "", "r_um": ""}
 
-#: Members per device in a chunk when ``chunk_size`` is not given: small enough that the lockstep
-#: while-loop of a vmapped adaptive solve and its saved trajectories stay in cache.
-MEMBERS_PER_DEVICE = 512
+#: Members per device in a chunk when ``chunk_size`` is not given. Each of the ~30 kernels of a
+#: step of the vmapped solve costs a fixed dispatch on the CPU, so larger chunks amortize it; 1024
+#: ran 1.2-1.4x faster than 512 on 2 CPU devices (benchmarks/RESULTS.md, note 13), and 2048 was no
+#: faster (its step buffers, 16 KB a member, outgrow the cache). Smaller batches run in a smaller
+#: power-of-two chunk.
+MEMBERS_PER_DEVICE = 1024
 
 #: The batch path saves the state at the solver's own steps (``save_dt=None``): the metrics refine
 #: between samples with exact derivatives of the GRF, so they need no interpolated grid, and dense
