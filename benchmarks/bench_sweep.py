@@ -102,32 +102,31 @@ per member on one core at rtol 1e-6: XLA's batched arithmetic is not the limit; 
    the higher order gains. Its speed would come from skipping accuracy.
 13. **Where the time of a chunk goes, per kernel** (XLA's own trace, `--xla_cpu_enable_xprof_traceme`, one
    device, 512 members, ~36 ms a chunk): the solver's while-loop is 27-32 ms of it, the metrics and padding
-   after it ~5 ms. Per loop iteration (139 for the chunk's slowest member; 111 accepted steps on average):
-   the 6 vector-field evaluations 40-50% of the loop, the predicated write of the step buffer (read of the old row, then a scatter: each
-   member's row is at its own index) ~15-20%, the error norm ~10%, the stage sums ~12%, the rest selects of
-   the lockstep loop. float64 `log` costs ~4 ns against ~1 ns for `exp` here, so the contact law's two logs
-   are about a third of a vector-field evaluation. Tried on that basis, no gain beyond the noise: an error
-   norm written as a sum of the 8 squares instead of diffrax's reduction (65-78 us against 70-72 us per
-   member, the same steps), XLA without its YNNPACK reduction fusion, wider vectors
+   after it ~5 ms. Per loop iteration (139 for the chunk's slowest member; 111 accepted steps on average): the
+   6 vector-field evaluations 40-50% of the loop, the predicated write of the step buffer (read of the old row,
+   then a scatter: each member's row is at its own index) ~15-20%, the error norm ~10%, the stage sums ~12%,
+   the rest selects of the lockstep loop. float64 `log` costs ~4 ns against ~1 ns for `exp` here, so the
+   contact law's two logs are about a third of a vector-field evaluation. Tried on that basis, no gain beyond
+   the noise: an error norm written as a sum of the 8 squares instead of diffrax's reduction (65-78 us against
+   70-72 us per member, the same steps), XLA without its YNNPACK reduction fusion, wider vectors
    (`--xla_cpu_prefer_vector_width=512`), single-threaded Eigen, 4 or 8 CPU devices instead of 2.
-   **Adopted: 1024 members per device** (was 512): 23,700 and 22,800 against 17,500-20,500 simulations/s
-   for 10,000 touchdown velocities, and 24,400-24,600 against 17,200-20,900 for 8,192 random bodies (k1, k2,
-   c1, c2, m1, k3 within 30% of Table 1; 115 mean and 138 max steps); 2048 was slower. A step costs ~30
-   kernels, each with a fixed dispatch, which a larger chunk amortizes.
-   **Thread use**: by the per-thread CPU time of the process, one device keeps XLA's two worker threads
-   ~55% busy each, two devices ~60-70% each: the kernels of one loop iteration are dispatched one after the
-   other, so both devices' loops share two threads that wait on each other's dispatches. Two separate
-   processes of one device each ran ~1.25x the throughput of one process with two devices.
+   **Adopted: 1024 members per device** (was 512): 23,700 and 22,800 against 17,500-20,500 simulations/s for
+   10,000 touchdown velocities, and 24,400-24,600 against 17,200-20,900 for 8,192 random bodies (k1, k2, c1,
+   c2, m1, k3 within 30% of Table 1; 115 mean and 138 max steps); 2048 was slower. A step costs ~30 kernels,
+   each with a fixed dispatch, which a larger chunk amortizes.
+   **Thread use**: by the per-thread CPU time of the process, one device keeps XLA's two worker threads ~55%
+   busy each, two devices ~60-70% each: the kernels of one loop iteration are dispatched one after the other,
+   so both devices' loops share two threads that wait on each other's dispatches. Two separate processes of one
+   device each ran ~1.25x the throughput of one process with two devices.
 
-**Against the goals**: the table above is the measurement. The numba kernel was given the same step-based
-peak extraction (its fastest form) as well as the grid form; the ratio in the first rows is against the
-faster one. It also runs at rtol 1e-6 (the issue's setting), where wobblejax keeps its default 1e-7, which the
-core issue's 1e-5 peak accuracy needs (rtol 1e-6 gave 2.3e-5): about 1.3x more steps for wobblejax. The
-vmapped loop alone (no saving, no metrics) costs ~30-37 core-us per member, the numba kernel ~42
-core-us per simulation in all; the rest of the gap is the predicated step buffer and the metrics (together
-about as much as the loop), and the two cores that XLA's CPU runtime keeps only ~60-70% busy. A bare JAX
-while-loop was measured at ~0.3 us per member and step against ~0.4 for diffrax's, so leaving diffrax would
-not close the gap either.
+**Against the goals**: the table above is the measurement. The numba kernel was given the same step-based peak
+extraction (its fastest form) as well as the grid form; the ratio in the first rows is against the faster one.
+It also runs at rtol 1e-6 (the issue's setting), where wobblejax keeps its default 1e-7, which the core issue's
+1e-5 peak accuracy needs (rtol 1e-6 gave 2.3e-5): about 1.3x more steps for wobblejax. The vmapped loop alone
+(no saving, no metrics) costs ~30-37 core-us per member, the numba kernel ~42 core-us per simulation in all;
+the rest of the gap is the predicated step buffer and the metrics (together about as much as the loop), and the
+two cores that XLA's CPU runtime keeps only ~60-70% busy. A bare JAX while-loop was measured at ~0.3 us per
+member and step against ~0.4 for diffrax's, so leaving diffrax would not close the gap either.
 """
 
 HOWTO = """## Running sweeps at scale (text for the README)
