@@ -2,6 +2,8 @@
 
 import csv
 import json
+import os
+import stat
 import subprocess
 import sys
 
@@ -26,6 +28,14 @@ def test_simulate_writes_trace_and_plot(tmp_path, capsys):
     np.testing.assert_allclose(data[:, 1], grf, atol=1e-4 * grf.max())
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary files left
+    # finished outputs get the umask's usual mode, not the 0o600 of the temporary file they were
+    assert stat.S_IMODE(trace.stat().st_mode) == stat.S_IMODE(plot.stat().st_mode) == 0o666 & ~_umask()
+
+
+def _umask():
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def test_set_changes_body_and_shoe(capsys):
@@ -41,6 +51,7 @@ def test_reproduce_writes_the_whole_report(tmp_path, capsys):
     names = {p.name for p in out.iterdir()}
     panels = {"fig2a", "fig2b", "fig2c", "fig3a", "fig3b", "fig3c", "fig3d", "fig3e", "fig3f"}
     assert names == {"report.md"} | {f"{p}.png" for p in panels}
+    assert stat.S_IMODE(out.stat().st_mode) == 0o777 & ~_umask()  # not mkdtemp's 0o700
     text = (out / "report.md").read_text()
     for number in ("1353 N", "23 ms", "222 N", "161 to 172 N", "86 N", "126 N", "5 N", "no effect", "8 N",
                    "380 ms", "hard > soft"):  # fmt: skip
@@ -59,3 +70,13 @@ def test_reproduce_failure_leaves_nothing(tmp_path):
     assert rc.returncode != 0 and "Traceback" not in rc.stderr
     assert len(rc.stderr.strip().splitlines()) == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+def test_reproduce_refuses_a_folder_that_is_not_a_report(tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "data.csv").write_text("precious")
+    assert main(["reproduce", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "not a wobblejax report (data.csv)" in err and len(err.strip().splitlines()) == 1
+    assert (out / "data.csv").read_text() == "precious"

@@ -33,6 +33,7 @@ def test_bad_shoe_field(name, value):
         (dict(t1=0.0), "t1 must be"),
         (dict(t1=-1.0), "t1 must be"),
         (dict(v0=float("nan")), "v0 must be"),
+        (dict(v0=-0.6), "v0 must be finite and >= 0 m/s, got -0.6"),
         (dict(area=0.0), "area must be"),
         (dict(y0=np.zeros(5)), "y0 must have shape"),
         (dict(y0=np.full(8, np.inf)), "y0 must be"),
@@ -91,7 +92,23 @@ CLI_CASES = [
     (["simulate", "--v0", "fast"], "--v0 needs a number"),
     (["simulate", "--shoe", "medium"], "invalid choice"),
     (["simulate", "--csv", "/nonexistent-dir/trace.csv"], "does not exist"),
+    (["simulate", "--v0", "-0.6"], "v0 must be finite and >= 0 m/s, got -0.6"),
+    (["simulate", "--plot", "grf.pdf"], "its name must end in .png"),
+    (["pendulum", "--set", "a=0"], "needs a > 0 and v0 > 0"),
+    (["sensitivity", "--v0", "-0.5"], "v0 must be finite and >= 0"),
 ]
+
+
+def test_cli_checks_every_output_path_before_writing_any(tmp_path):
+    trace = tmp_path / "trace.csv"
+    assert run_cli(["simulate", "--csv", str(trace), "--plot", str(tmp_path / "nodir" / "g.png")]) == 2
+    assert list(tmp_path.iterdir()) == [], "the good path must not be written when another one is bad"
+
+
+def test_cli_solver_failure_names_the_cause(capsys):
+    assert run_cli(["simulate", "--set", "k1=1e14", "--set", "c1=1e-9"]) == 1
+    err = capsys.readouterr().err
+    assert "maximum number of solver steps" in err and len(err.strip().splitlines()) == 1
 
 
 def run_cli(argv):

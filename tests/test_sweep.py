@@ -107,7 +107,7 @@ def test_failing_members_are_flagged_and_the_rest_finish():
     columns["c1"][2] = 3e7  # a very stiff leg damper: needs far more steps than max_steps allows
     # Built by unflattening, which (unlike Body(...)) does not validate: the batch must flag it.
     bodies = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(wj.Body()), list(columns.values()))
-    v0s = np.array([0.5, 0.6, 0.7, np.nan])  # member 3: invalid touchdown velocity
+    v0s = np.array([0.5, 0.6, 0.7, -0.5])  # member 3: invalid touchdown velocity (moving up), as in simulate
     res = wj.simulate_batch(bodies, wj.Shoe.hard(), v0s, max_steps=400, chunk_size=CHUNK)
     assert res.status.tolist() == [0, 1, 2, 1]
     assert res.failures() == {"invalid input": 2, "maximum number of solver steps reached": 1}
@@ -144,9 +144,10 @@ def test_bad_sweep_arguments_raise_one_line_errors(tmp_path):
         wj.sweep(m1=[6.0], r_lm=[1.0])
     with pytest.raises(ValueError, match="needs out="):
         wj.sweep(v0=[0.5], resume=True)
-    out = tmp_path / "run"
+    out = tmp_path / "runs" / "run"  # out= is created with its parents, like mkdir -p
     v0s = [0.5, 0.6, 0.7, 0.8]
     wj.sweep(v0=v0s, out=out, chunk_size=CHUNK)
+    assert {p.name for p in out.iterdir()} == {"manifest.json", "chunk_000000.npz"}
     with pytest.raises(ValueError, match="already holds a sweep"):
         wj.sweep(v0=v0s, out=out, chunk_size=CHUNK)
     with pytest.raises(ValueError, match="different sweep"):
@@ -195,6 +196,12 @@ def test_sigkill_then_resume_loses_nothing_and_recomputes_nothing(tmp_path):
         np.testing.assert_array_equal(a, b, err_msg=name)
     again = wj.sweep(wj.Body(), wj.Shoe.hard(), v0=np.linspace(0.2, 1.2, 32), chunk_size=4, out=out, resume=True)
     assert again.chunks_computed == 0 and again.chunks_loaded == 8
+    # a chunk file damaged outside wobblejax (cut short) is computed again, not a crash
+    damaged = out / "chunk_000001.npz"
+    damaged.write_bytes(damaged.read_bytes()[:100])
+    repaired = wj.sweep(wj.Body(), wj.Shoe.hard(), v0=np.linspace(0.2, 1.2, 32), chunk_size=4, out=out, resume=True)
+    assert repaired.chunks_computed == 1 and repaired.chunks_loaded == 7
+    np.testing.assert_array_equal(repaired.metrics.impact_peak, fresh.metrics.impact_peak)
 
 
 def test_cli_sweep_writes_csv_and_plot(tmp_path, capsys):

@@ -129,7 +129,8 @@ def read_grf_c3d(path: str | os.PathLike, *, plate: int = 1, body_mass: float | 
         raise ValueError(f"{path}: plate {plate} has {force.size} force samples; at least {MIN_SAMPLES} are needed")
     bad = ~np.isfinite(force)
     if bad.any():
-        raise ValueError(f"{path}: plate {plate} Fz sample {int(np.argmax(bad))} is not finite ({force[bad][0]!r})")
+        sample, value = int(np.argmax(bad)), float(force[bad][0])
+        raise ValueError(f"{path}: plate {plate} Fz sample {sample} is not finite ({value})")
     rate = _param(params, "ANALOG", "RATE")
     rate = float(np.asarray(rate, dtype=float).ravel()[0]) if rate is not None and np.size(rate) else 0.0
     if not (np.isfinite(rate) and rate > 0):

@@ -725,9 +725,9 @@ def fit(
                 f"{n}: not identifiable from these data (it lies in a null direction of the Fisher information)"
             )
         elif sd_u[i] > 1.0 and tfs[i].kind != "identity":
-            warnings.append(
-                f"{n}: poorly determined (95% interval spans a factor of {math.exp(2 * Z95 * sd_u[i]):.3g})"
-            )
+            span = 2 * Z95 * sd_u[i]  # log of the interval's ratio: may overflow a float when exponentiated
+            factor = f"{math.exp(span):.3g}" if span < 700 else "more than 1e300"
+            warnings.append(f"{n}: poorly determined (95% interval spans a factor of {factor})")
     if lam[-1] > 0 and lam[0] < 1e-8 * lam[-1] and all(ident):
         warnings.append(f"Fisher information nearly singular (condition number {lam[-1] / max(lam[0], 1e-300):.3g})")
     start_rows = []
@@ -955,6 +955,8 @@ def fit_shoe(
 
     if not (isinstance(mass, (int, float, np.number)) and math.isfinite(mass) and mass > 0):
         raise ValueError(f"mass must be finite and > 0 kg, got {mass!r}")
+    if not (isinstance(area, (int, float, np.number)) and math.isfinite(area) and area > 0):
+        raise ValueError(f"area must be finite and > 0, got {area!r}")
     if isinstance(curves, (str, bytes)) or hasattr(curves, "__fspath__") or not isinstance(curves, Sequence):
         curves = [curves]
     curves = tuple(_as_curve(c, k) for k, c in enumerate(curves))

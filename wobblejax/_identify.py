@@ -257,6 +257,8 @@ def fit_body(
     if unknown:
         raise ValueError(f"unknown free parameter {unknown[0]!r} (fittable: {', '.join(FITTABLE)})")
     structural = check_structure(free)
+    if v0 is not None and not (math.isfinite(v0) and v0 >= 0):
+        raise ValueError(f"v0 must be finite and >= 0 m/s (downward at touchdown), got {v0:g}")
     base = _base_values(body, shoe, 0.6 if v0 is None else v0, area)
     for name, value in dict(extra_fixed or {}).items():
         if name not in base:

@@ -110,7 +110,7 @@ def _read_table(path, columns: dict, required: tuple[str, ...]):
     steps = np.diff(t)
     if np.any(steps <= 0):
         k = int(np.flatnonzero(steps <= 0)[0]) + 1
-        _fail(path, int(line_numbers[k]), f"time does not increase ({t[k]!r} after {t[k - 1]!r})")
+        _fail(path, int(line_numbers[k]), f"time does not increase ({float(t[k])!r} after {float(t[k - 1])!r})")
     return path, {q: (values[q], unit) for q, (_, unit) in slots.items()}, header_line
 
 
@@ -186,15 +186,23 @@ class PendulumCurve:
         )
 
 
+def _require_positive(path, header_line: int, cols: dict, quantity: str) -> None:
+    values, unit = cols[quantity]
+    if not np.any(values > 0):
+        _fail(path, header_line, f"{quantity}_{unit} is never positive (into the ground): no contact to fit")
+
+
 def read_pendulum_csv(path: str | os.PathLike) -> PendulumCurve:
     """Read a pendulum curve: ``time_s`` (or ``time_ms``), ``deformation_m`` (or ``_mm``),
     ``force_N`` (or ``_kN``), optionally ``velocity_m_s``; strictly (see the module docstring)."""
-    path, cols, _ = _read_table(path, PENDULUM_COLUMNS, ("time", "deformation", "force"))
+    path, cols, header_line = _read_table(path, PENDULUM_COLUMNS, ("time", "deformation", "force"))
 
     def si(quantity):
         values, unit = cols[quantity]
         return values * PENDULUM_COLUMNS[quantity][unit]
 
+    for quantity in ("deformation", "force"):
+        _require_positive(path, header_line, cols, quantity)
     return PendulumCurve(
         time=si("time"),
         deformation=si("deformation"),
@@ -219,6 +227,7 @@ def read_grf_csv(path: str | os.PathLike, body_mass: float | None = None) -> Grf
     if body_mass is not None and not (math.isfinite(body_mass) and body_mass > 0):
         raise ValueError(f"body mass must be finite and > 0 kg, got {body_mass!r}")
     path, cols, header_line = _read_table(path, GRF_COLUMNS, ("time", "force"))
+    _require_positive(path, header_line, cols, "force")
     t_values, t_unit = cols["time"]
     f_values, f_unit = cols["force"]
     if f_unit == "BW":

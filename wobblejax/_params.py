@@ -51,7 +51,7 @@ def _check(name: str, value, unit: str, *, low: float, low_open: bool, high: flo
         rel = ">" if low_open else ">="
         rng = f"{rel} {low:g}" + ("" if math.isinf(high) else f" and <= {high:g}")
         unit = f" {unit}" if unit else ""
-        raise ValueError(f"{name} must be finite and {rng}{unit}, got {shown!r}")
+        raise ValueError(f"{name} must be finite and {rng}{unit}, got {float(shown):g}")
 
 
 class Body(eqx.Module):

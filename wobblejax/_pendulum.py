@@ -263,6 +263,8 @@ def elastic_contact_time(shoe: Shoe, mass: float, v0: float, area: float = DEFAU
     and returns; the round trip takes ``2 x_m / v0 * B(1/n, 1/2) / n`` with ``n = b + 1``.
     """
     a, b = float(shoe.a), float(shoe.b)
+    if not (a > 0 and v0 > 0):
+        raise ValueError(f"the pendulum needs a > 0 and v0 > 0 to size its time window (got a={a:g}, v0={v0:g})")
     n = b + 1.0
     x_max = (n * mass * v0**2 / (2.0 * area * a)) ** (1.0 / n)
     beta = math.exp(math.lgamma(1.0 / n) + math.lgamma(0.5) - math.lgamma(1.0 / n + 0.5))

@@ -15,6 +15,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from ._atomic import default_mode
 from ._metrics import Metrics, metrics
 from ._params import GRAVITY, Body, Shoe
 from ._simulate import Run, simulate
@@ -281,6 +282,7 @@ def write_report(r: Results, out: str | os.PathLike = "wobblejax-report") -> Pat
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    os.chmod(tmp, default_mode(directory=True))  # mkdtemp makes it 0o700
     try:
         files = _figures(r, tmp)
         parts = [
@@ -309,6 +311,7 @@ def write_report(r: Results, out: str | os.PathLike = "wobblejax-report") -> Pat
         for key, fam in r.families.items():
             parts += [f"## Fig. {key[3:]}: {fam.label}", "", f"![{key}]({files[key]})", "", _family_table(fam), ""]
         (tmp / "report.md").write_text("\n".join(parts))
+        check_output_dir(out)  # again: the folder may have changed while the experiments ran
         if out.exists():
             shutil.rmtree(out)
         os.replace(tmp, out)
@@ -328,6 +331,18 @@ def check_output_dir(out: str | os.PathLike) -> None:
         raise ValueError(f"--out {out}: {parent} is not a directory")
     if not os.access(parent, os.W_OK):
         raise ValueError(f"--out {out}: {parent} is not writable")
+    # An earlier report is replaced whole; any other folder with files in it is refused, never emptied.
+    if out.is_dir():
+        foreign = sorted(p.name for p in out.iterdir() if not _is_report_file(p))
+        if foreign:
+            raise ValueError(
+                f"--out {out}: holds files that are not a wobblejax report ({', '.join(foreign[:3])}"
+                f"{', ...' if len(foreign) > 3 else ''}); choose a new or empty folder"
+            )
+
+
+def _is_report_file(path: Path) -> bool:
+    return path.is_file() and (path.name == "report.md" or (path.name.startswith("fig") and path.suffix == ".png"))
 
 
 def _version() -> str:

@@ -31,7 +31,7 @@ import numpy as np
 
 from ._metrics import METRIC_KEYS, metrics
 from ._params import Body, Shoe
-from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, DEFAULT_SAVE_DT, simulate
+from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, DEFAULT_SAVE_DT, _check_scalar, simulate
 
 #: The 18 inputs, in table order: 12 body fields (Table 1), 5 shoe fields (Table 2), v0.
 PARAMETERS: tuple[str, ...] = Body.FIELDS + Shoe.FIELDS + ("v0",)
@@ -118,6 +118,9 @@ def _gradient_reverse(body, shoe, v0, area, rtol, atol, name, t1, save_dt, max_s
 
 
 def _arrays(v0, area, rtol, atol):
+    _check_scalar("v0", v0, "m/s", nonnegative=True)  # simulate's checks (skipped for traced values)
+    for name, value in (("area", area), ("rtol", rtol), ("atol", atol)):
+        _check_scalar(name, value, "", positive=True)
     f64 = jnp.float64
     return tuple(jnp.asarray(x, f64) for x in (v0, area, rtol, atol))  # arrays: a new value does not recompile
 

@@ -61,13 +61,14 @@ def _save_count(t1, save_dt) -> int:
     return int(round(t1 / save_dt)) + 1
 
 
-def _check_scalar(name, value, unit, *, positive=False):
+def _check_scalar(name, value, unit, *, positive=False, nonnegative=False):
     if isinstance(value, jax.core.Tracer):
         return
-    arr = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(arr)) or (positive and np.any(arr <= 0)):
-        want = "finite and > 0" if positive else "finite"
-        raise ValueError(f"{name} must be {want} {unit}, got {arr.flat[0] if arr.ndim else arr.item()!r}")
+    arr = np.asarray(value, dtype=float).ravel()
+    bad = ~np.isfinite(arr) | (positive & (arr <= 0)) | (nonnegative & (arr < 0))
+    if bad.any():
+        want = "finite and > 0" if positive else "finite and >= 0" if nonnegative else "finite"
+        raise ValueError(f"{name} must be {want}{' ' + unit if unit else ''}, got {float(arr[bad][0]):g}")
 
 
 @eqx.filter_jit
@@ -180,7 +181,7 @@ def simulate(
     _check_scalar("rtol", rtol, "", positive=True)
     _check_scalar("atol", atol, "", positive=True)
     if y0 is None:
-        _check_scalar("v0", v0, "m/s")
+        _check_scalar("v0", v0, "m/s", nonnegative=True)  # touchdown: moving down (or at rest)
         y0 = touchdown_state(v0)
     else:
         y0 = jnp.asarray(y0, dtype=jnp.float64)

@@ -8,13 +8,11 @@ members of a chunk whose batch axis is sharded over every device JAX sees (all p
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import math
-import os
 import sys
-import tempfile
+import zipfile
 from pathlib import Path
 
 import diffrax
@@ -23,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._atomic import atomic_path
 from ._metrics import IMPACT_WINDOW, METRIC_KEYS, Metrics, _metrics_one
 from ._model import touchdown_state
 from ._params import Body, Shoe
@@ -93,8 +92,10 @@ def _chunk(members, area, rtol, atol, *, t1: float, save_dt: float, max_steps: i
             jax.tree_util.tree_structure(Shoe.hard()), [values[n] for n in shoe_names]
         )
         # The one solve path of simulate (throw=False), saving at the batch save times.
+        # v0 < 0 (moving up at "touchdown") is invalid input, as in simulate: NaN makes it status 1.
+        y0 = jnp.where(values["v0"] >= 0, touchdown_state(values["v0"]), jnp.nan)
         run = _solve(
-            body, shoe, touchdown_state(values["v0"]), area, t1, rtol, atol, n_save=2 if ts is None else len(ts),
+            body, shoe, y0, area, t1, rtol, atol, n_save=2 if ts is None else len(ts),
             max_steps=max_steps, throw=False, adjoint=diffrax.RecursiveCheckpointAdjoint(), ts=ts,
             save_steps=ts is None,
         )  # fmt: skip
@@ -211,7 +212,7 @@ class SweepResult(BatchResult):
         cols = {METRIC_KEYS[n]: getattr(self.metrics, n).ravel() for n in METRIC_KEYS}
         flags = {n: getattr(self.metrics, n).ravel() for n in _FLAG_NAMES}
         header = list(points) + list(cols) + list(flags) + ["status"]
-        with _atomic(path) as tmp, open(tmp, "w", newline="") as fh:
+        with atomic_path(path, fsync=True) as tmp, open(tmp, "w", newline="") as fh:
             writer = csv.writer(fh)
             writer.writerow(header)
             for i in range(self.status.size):
@@ -278,7 +279,7 @@ class SweepResult(BatchResult):
         else:
             raise ValueError(f"plot kind must be 'metrics' or 'grf', got {kind!r}")
         if path is not None:
-            with _atomic(path) as tmp:
+            with atomic_path(path, fsync=True) as tmp:
                 fig.savefig(tmp, dpi=130, format="png")
         return fig
 
@@ -340,24 +341,6 @@ def _batch_size(*trees) -> int:
 # fingerprints the whole batch, so a resumed run can only continue the same sweep.
 
 
-@contextlib.contextmanager
-def _atomic(path):
-    target = Path(path)
-    if not target.parent.exists():
-        raise ValueError(f"cannot write {target}: directory {target.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-
-
 def _fingerprint(members: dict[str, np.ndarray], settings: dict, chunk_size: int) -> str:
     h = hashlib.sha256()
     h.update(json.dumps({**settings, "chunk_size": chunk_size, "format": _FORMAT}, sort_keys=True).encode())
@@ -409,10 +392,8 @@ class _Store:
                     "use a new directory"
                 )
         else:
-            if not self.dir.parent.exists():
-                raise ValueError(f"cannot write {self.dir}: directory {self.dir.parent} does not exist")
-            self.dir.mkdir(exist_ok=True)
-            with _atomic(manifest) as tmp:
+            self.dir.mkdir(parents=True, exist_ok=True)  # like mkdir -p: out= names a directory
+            with atomic_path(manifest, fsync=True) as tmp:
                 tmp.write_text(json.dumps(info, indent=1))
 
     def path(self, k: int) -> Path:
@@ -424,13 +405,13 @@ class _Store:
                 if int(data["start"]) != start or int(data["stop"]) != stop:
                     return None
                 return {name: data[name] for name in data.files if name not in ("start", "stop")}
-        except (OSError, KeyError, ValueError, EOFError):
-            return None  # missing (or, against all odds, unreadable): compute it
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile):
+            return None  # missing or damaged (a file cut short outside wobblejax): compute it again
 
     def save(self, k: int, start: int, stop: int, columns: dict) -> None:
         if not self.writer:
             return
-        with _atomic(self.path(k)) as tmp, open(tmp, "wb") as fh:
+        with atomic_path(self.path(k), fsync=True) as tmp, open(tmp, "wb") as fh:
             np.savez(fh, start=start, stop=stop, **columns)
 
 

@@ -6,6 +6,7 @@ import argparse
 import importlib
 import sys
 
+from ._atomic import check_writable
 from ._commands._common import UserError
 
 #: Subcommand modules under wobblejax._commands, in the order ``--help`` lists them.
@@ -37,16 +38,41 @@ def main(argv: list[str] | None = None) -> int:
 
     enable_compilation_cache()
     try:
+        # Every output file is checked before any work, so a bad path never costs a run, and one
+        # bad path among several never leaves the others written.
+        for name, suffix in (("csv", None), ("plot", ".png")):
+            if getattr(args, name, None):
+                check_writable(getattr(args, name), suffix=suffix)
         return int(args._run(args) or 0)
     except (UserError, ValueError, OSError) as err:
         print(f"wobblejax {args.command}: error: {err}", file=sys.stderr)
         return 2
-    except eqx.EquinoxRuntimeError as err:
-        print(f"wobblejax {args.command}: error: {str(err).strip().splitlines()[0]}", file=sys.stderr)
+    except eqx.EquinoxRuntimeError as err:  # a check inside the compiled solve (e.g. the step limit)
+        print(f"wobblejax {args.command}: error: the solve failed: {_runtime_message(err)} "
+              "(are the inputs extreme? check --set, --v0, --t1)", file=sys.stderr)  # fmt: skip
         return 1
+    except MemoryError:
+        print(f"wobblejax {args.command}: error: not enough memory for this request (fewer samples or members)",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    except Exception as err:
+        if "RESOURCE_EXHAUSTED" not in str(err):
+            raise
+        print(f"wobblejax {args.command}: error: not enough memory for this request (fewer samples or members): "
+              f"{str(err).strip().splitlines()[0][:200]}", file=sys.stderr)  # fmt: skip
+        return 2
     except KeyboardInterrupt:
         print(f"wobblejax {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+def _runtime_message(err: Exception) -> str:
+    """The one informative line of an equinox runtime error (its text starts with stack traces)."""
+    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+    for line in lines:
+        if line.startswith("equinox.EquinoxRuntimeError:"):
+            return line.split(":", 1)[1].strip()
+    return lines[0] if lines else type(err).__name__
 
 
 if __name__ == "__main__":

@@ -3,13 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import math
-import os
-import tempfile
-from pathlib import Path
 
+from .._atomic import atomic_path  # noqa: F401  (re-exported for the subcommands)
 from .._params import Body, Shoe
 
 
@@ -92,20 +89,3 @@ def json_safe(value):
 
 def print_json(obj) -> None:
     print(json.dumps(json_safe(obj), indent=2, allow_nan=False))
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | os.PathLike):
-    """Yield a temporary path beside ``path``; move it into place only if the block succeeds."""
-    target = Path(path)
-    if target.parent and not target.parent.exists():
-        raise UserError(f"cannot write {target}: directory {target.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=target.suffix)
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise

@@ -1,8 +1,13 @@
-"""``wobblejax fit-body``: fit Body fields (and optionally v0) to a measured vertical GRF curve."""
+"""``wobblejax fit-body``: fit Body fields (and optionally v0) to a measured vertical GRF curve.
+
+Exit status: 0 on a converged fit, 1 if the best start did not converge (the results are still
+printed, with a warning on stderr), 2 for bad input (one line on stderr).
+"""
 
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
@@ -10,7 +15,10 @@ from .._identify import FITTABLE, UNITS, fit_body
 from ._common import UserError, add_model_arguments, atomic_path, finite_float, model_from_args, print_json
 
 NAME = "fit-body"
-HELP = "fit body parameters (and optionally v0) to a vertical GRF curve (CSV or C3D), with identifiability"
+HELP = (
+    "fit body parameters (and optionally v0) to a vertical GRF curve (CSV or C3D), with identifiability; "
+    "exit 1 if not converged"
+)
 
 
 def add_arguments(parser) -> None:
@@ -87,15 +95,20 @@ def run(args) -> int:
         raise UserError(f"--starts must be >= 1, got {args.starts}")
     if args.body_mass is not None and not args.body_mass > 0:
         raise UserError(f"--body-mass must be > 0 kg, got {args.body_mass:g}")
+    if args.threshold is not None and not args.threshold >= 0:
+        raise UserError(f"--threshold must be >= 0 N, got {args.threshold:g}")
     body, shoe = model_from_args(args)
     ts, force = _read(args)
     fit = fit_body(ts, force, shoe, free=free, body=body, v0=args.v0, fit_v0=args.fit_v0, starts=args.starts)
     if args.plot:
         shown = ", ".join(f"{n} = {fit.values[n]:.4g} {UNITS[n]}".rstrip() for n in fit.names)
         plot_fit(fit, args.plot, f"fit-body {args.file} ({args.shoe} shoe)\n{shown}")
+    converged = bool(fit.result.converged)
     if args.json:
         print_json(fit.to_dict())
-        return 0
+        for warning in fit.warnings:
+            print(f"wobblejax fit-body: warning: {warning}", file=sys.stderr)
+        return 0 if converged else 1
     print(f"{'parameter':10s} {'value':>12s} {'95% interval':>27s}  unit")
     for n in fit.names:
         lo, hi = fit.ci95[n]
@@ -111,5 +124,5 @@ def run(args) -> int:
     for note in fit.structural:
         print(f"note: {note}")
     for warning in fit.warnings:
-        print(f"warning: {warning}")
-    return 0
+        print(f"wobblejax fit-body: warning: {warning}", file=sys.stderr)
+    return 0 if converged else 1

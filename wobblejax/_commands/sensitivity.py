@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 from .._metrics import METRIC_KEYS
 from .._sensitivity import DEFAULT_METRICS, PARAMETER_UNITS, PARAMETERS, plot_tornado, sensitivity
@@ -45,12 +44,6 @@ def _metric_names(text: str) -> tuple[str, ...]:
 def run(args) -> int:
     names = _metric_names(args.metrics)
     body, shoe = model_from_args(args)
-    if args.plot:
-        if not args.plot.lower().endswith(".png"):
-            raise UserError(f"--plot writes a PNG, got {args.plot!r}")
-        folder = Path(args.plot).parent
-        if not folder.is_dir():  # fail before the (slow) computation, not after
-            raise UserError(f"cannot write {args.plot}: directory {folder} does not exist")
     table = sensitivity(body, shoe, v0=args.v0, metrics=names, t1=args.t1)
     if args.plot:
         fig = plot_tornado(table, title=f"Elasticities, {args.shoe} shoe, v0 = {args.v0:g} m/s")
