@@ -76,6 +76,7 @@ REASONS = {
     6: "residuals not finite at the start",
     7: "abandoned: still far worse than an earlier start",
     8: "merged: reached the basin of an earlier start's optimum",
+    9: "the residuals do not depend on the free parameters here (zero Jacobian): a degenerate start or data",
 }
 _CONVERGED_CODES = (1, 2, 3, 4)
 
@@ -378,18 +379,23 @@ def _solve_one(u0, fixed, data, tols, ref_u, ref_info, *, residuals, cfg: _Confi
         small_gain = moved & (s["cost"] - c_c <= ftol * s["cost"])
         small_step = moved & (jnp.linalg.norm(s["cand"] - s["u"]) <= xtol * (xtol + jnp.linalg.norm(s["u"])))
         orthogonal = accept & (_cos_angle(r, jac) <= gtol)
+        flat = accept & (cost > 0) & (jnp.max(jnp.linalg.norm(jac, axis=0)) == 0)  # no direction to move in
         passes = s["passes"] + 1
         steps = s["steps"] + moved.astype(passes.dtype)
         reason = jnp.where(
             first & ~accept,
             6,
             jnp.where(
-                orthogonal,
-                1,
+                flat,
+                9,
                 jnp.where(
-                    small_gain,
-                    2,
-                    jnp.where(small_step, 3, jnp.where(~accept, 4, jnp.where(steps >= cfg.max_iter, 5, 0))),
+                    orthogonal,
+                    1,
+                    jnp.where(
+                        small_gain,
+                        2,
+                        jnp.where(small_step, 3, jnp.where(~accept, 4, jnp.where(steps >= cfg.max_iter, 5, 0))),
+                    ),
                 ),
             ),
         )

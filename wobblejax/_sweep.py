@@ -372,23 +372,25 @@ class _Store:
         if error is not None:
             raise error
         if failed:
-            raise ValueError(f"out={str(self.dir)!r}: refused by process 0 (see its error)")
+            raise ValueError(f"{self.dir}: refused by process 0 (see its error)")
 
     def _open(self, fingerprint: str, n: int, chunk_size: int, resume: bool) -> None:
         manifest = self.dir / "manifest.json"
         info = {"format": _FORMAT, "fingerprint": fingerprint, "members": n, "chunk_size": chunk_size}
         if self.dir.exists() and not self.dir.is_dir():
-            raise ValueError(f"out={str(self.dir)!r} exists and is not a directory")
+            raise ValueError(f"{self.dir} exists and is not a directory (out=, CLI --out)")
         if manifest.exists():
             try:
                 old = json.loads(manifest.read_text())
             except (OSError, json.JSONDecodeError):
-                raise ValueError(f"out={str(self.dir)!r}: unreadable manifest.json") from None
+                raise ValueError(f"{self.dir}: unreadable manifest.json") from None
             if not resume:
-                raise ValueError(f"out={str(self.dir)!r} already holds a sweep; pass resume=True to continue it")
+                raise ValueError(
+                    f"{self.dir} already holds a sweep; resume it (resume=True, CLI --resume) or use a new directory"
+                )
             if old.get("fingerprint") != fingerprint:
                 raise ValueError(
-                    f"out={str(self.dir)!r} holds a different sweep (other values, settings or chunk size); "
+                    f"{self.dir} holds a different sweep (other values, settings or chunk size); "
                     "use a new directory"
                 )
         else:
@@ -460,7 +462,7 @@ def _run_members(members, settings, *, chunk_size, progress, out, resume, shape,
     if out is not None:
         store = _Store(out, _fingerprint(members, settings, chunk_size), n, chunk_size, resume)
     elif resume:
-        raise ValueError("resume=True needs out=, the directory to resume from")
+        raise ValueError("resume=True needs out=, the directory to resume from (CLI: --resume needs --out)")
     columns: dict[str, list] = {}
     computed = loaded = 0
     bounds = [(k * chunk_size, min(n, (k + 1) * chunk_size)) for k in range(n_chunks)]

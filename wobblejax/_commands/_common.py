@@ -45,18 +45,20 @@ def finite_float(option: str):
     return parse
 
 
-def parse_assignments(items: list[str]) -> dict[str, float]:
-    """Parse ``NAME=VALUE`` strings into a dict, rejecting malformed ones."""
+def parse_assignments(items: list[str], option: str = "--set") -> dict[str, float]:
+    """Parse ``NAME=VALUE`` strings (of the CLI ``option``) into a dict, rejecting malformed ones."""
     out = {}
     for item in items:
         name, sep, text = item.partition("=")
         name = name.strip()
         if not sep or not name:
-            raise UserError(f"--set expects NAME=VALUE, got {item!r}")
+            raise UserError(f"{option} expects NAME=VALUE, got {item!r}")
+        if name in out:
+            raise UserError(f"{option} {name} is given twice")
         try:
             out[name] = float(text)
         except ValueError:
-            raise UserError(f"--set {name}: cannot parse value {text!r} as a number") from None
+            raise UserError(f"{option} {name}: cannot parse value {text!r} as a number") from None
     return out
 
 

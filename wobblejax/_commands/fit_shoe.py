@@ -46,13 +46,16 @@ def run(args) -> int:
     from .._fit import fit_shoe, initial_shoe_guess
     from .._io import read_pendulum_csv
 
+    if args.seed < 0:
+        raise UserError(f"--seed must be >= 0, got {args.seed}")
+
     if args.mass <= 0:
         raise UserError(f"--mass must be > 0, got {args.mass:g}")
     if args.starts < 1:
         raise UserError(f"--starts must be >= 1, got {args.starts}")
     if args.max_iter < 1:
         raise UserError(f"--max-iter must be >= 1, got {args.max_iter}")
-    start = parse_assignments(args.start)
+    start = parse_assignments(args.start, option="--start")
     unknown = [n for n in start if n not in FIELDS]
     if unknown:
         raise UserError(f"--start: unknown shoe parameter {unknown[0]!r} (known: a, b, c, d, e)")

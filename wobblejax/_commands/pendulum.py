@@ -56,6 +56,8 @@ def run(args) -> int:
     from .._io import PendulumCurve
     from .._pendulum import pendulum
 
+    if args.seed < 0:
+        raise UserError(f"--seed must be >= 0, got {args.seed}")
     if args.noise < 0:
         raise UserError(f"--noise must be >= 0, got {args.noise:g}")
     for option, value in (("--mass", args.mass), ("--v0", args.v0), ("--area", args.area), ("--save-dt", args.save_dt)):
