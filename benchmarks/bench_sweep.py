@@ -123,7 +123,7 @@ per member on one core at rtol 1e-6: XLA's batched arithmetic is not the limit; 
 extraction (its fastest form) as well as the grid form; the ratio in the first rows is against the faster one.
 It also runs at rtol 1e-6 (the issue's setting), where wobblejax keeps its default 1e-7, which the core issue's
 1e-5 peak accuracy needs (rtol 1e-6 gave 2.3e-5): about 1.3x more steps for wobblejax. The vmapped loop alone
-(no saving, no metrics) costs ~30-37 core-us per member, the numba kernel ~42 core-us per simulation in all;
+(no saving, no metrics) costs ~30-37 core-us per member, the numba kernel 42-56 core-us per simulation in all;
 the rest of the gap is the predicated step buffer and the metrics (together about as much as the loop), and the
 two cores that XLA's CPU runtime keeps only ~60-70% busy. A bare JAX while-loop was measured at ~0.3 us per
 member and step against ~0.4 for diffrax's, so leaving diffrax would not close the gap either.
