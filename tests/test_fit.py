@@ -157,3 +157,12 @@ def test_transform_and_argument_errors():
         fit(decay, {"A": 1.0, "k": 1.0, "C": 0.0}, data, fixed={"C": 0.0})
     with pytest.raises(ValueError, match="log parameter"):
         fit(decay, {"A": -1.0, "k": 1.0}, data, transforms={"A": "log"}, fixed={"C": 0.0})
+
+
+def test_residuals_that_ignore_the_parameters_stop_as_not_converged():
+    # A zero Jacobian (e.g. a model saturated far from the data) has no direction to move in: the
+    # start must not be reported as converged at iteration 0.
+    data = toy_data(seed=3)
+    result = fit(lambda params, d: 0.0 * params["A"] + d["y"], {"A": 1.0}, data, starts=1)
+    assert not result.converged
+    assert "zero Jacobian" in result.reason

@@ -166,3 +166,18 @@ def test_curve_without_velocity_column_estimates_the_impact(tmp_path):
     v0, t_contact = read.impact(8.5)
     assert v0 == pytest.approx(0.9, rel=2e-4)  # trapezoidal quadrature at 6.7 kHz
     assert t_contact == pytest.approx(1.25, abs=1e-9)
+
+
+@pytest.mark.parametrize("column", ["force", "deformation"])
+def test_a_curve_that_never_presses_is_refused(tmp_path, column):
+    t, x, f = rows()
+    values = {"deformation": x, "force": f}
+    values[column] = -np.abs(values[column])  # never into the ground
+    cells = zip(t.tolist(), values["deformation"].tolist(), values["force"].tolist(), strict=True)
+    text = "time_s,deformation_m,force_N\n" + "".join(f"{a!r},{b!r},{c!r}\n" for a, b, c in cells)
+    expect_error(write(tmp_path, text), 1, f"{column}_{'N' if column == 'force' else 'm'} is never positive")
+
+
+def test_a_grf_that_is_never_positive_is_refused(tmp_path):
+    path = write(tmp_path, "time_s,force_N\n" + "".join(f"{k * 1e-3!r},0.0\n" for k in range(12)), "g.csv")
+    expect_error(path, 1, "force_N is never positive", reader=wj.read_grf_csv)
