@@ -119,6 +119,33 @@ per member on one core at rtol 1e-6: XLA's batched arithmetic is not the limit; 
    so both devices' loops share two threads that wait on each other's dispatches. Two separate processes of one
    device each ran ~1.25x the throughput of one process with two devices.
 
+14. **Accuracy first: a 1 us first step, features polished on the solution, then rtol 1e-6 at the steps**
+   (2026-12-15; `INITIAL_STEP` in `_simulate.py`, `_polish` in `_metrics.py`, `BATCH_RTOL` in `_sweep.py`).
+   Against the batch path at rtol 1e-12 on 64 random members (Table 1 and the shoe's a, c within 30%, b 1.3-1.6,
+   d 0.65-0.85, e 0.9-1.15, v0 0.2-1.2), the old batch default (rtol 1e-7, at the steps) missed impact peaks by
+   up to 5.5e-6, the average loading rate by 2.5e-5 and the maximum loading rate by 9.4e-5, in 142 mean steps.
+   Two causes, neither of them the integrator's order: (a) **the start**: diffrax's initial-step heuristic sees
+   F = 0 at touchdown and took a first step of 0.2-1.6 ms across the x^d singularity, where the error estimate
+   understates the error (impact peak 2e-5 off at rtol 1e-6 on 8 members against scipy DOP853, 3e-7 with a first
+   step of 1 us, which costs ~3 steps; every solve now starts so); (b) **between far-apart samples**: at rtol 1e-6
+   the steps near a flat 414 N impact peak were 1.3 ms apart and the quintic Hermite interpolant of F missed the
+   peak by 1.7e-4, while the same solution sampled every 0.1 ms was within 7e-7. At the solver's steps the
+   metrics now find each feature on the interpolant and then polish it by Newton on the Taylor series of F at
+   the state one Tsit5 step from the sample (exact F and its derivatives there), and they also find a maximum
+   loading rate inside the band in an interval that holds a minimum of dF/dt too (`tests/test_sweep.py`).
+   With both, rtol 1e-6 keeps every metric of the 64 members within 1e-5 of the rtol-1e-12 run (impact peak
+   2.5e-7, active peak 4.8e-8, their times 0.2 us, loading rate 6.8e-6, maximum loading rate 9.5e-6), better
+   than the old default on all but the active peak (1.2e-8 then), in 96 mean steps instead of 142 (82 instead
+   of 121 for this benchmark's members). **Adopted: rtol 1e-6 for batches at the solver's steps** (`BATCH_RTOL`,
+   the compiled kernel's tolerance; ~23,000 -> ~28,000 simulations/s in one session, less than the ratio of the
+   steps since the polish and the fixed costs remain). `simulate` keeps rtol 1e-7 and no polish: its 0.1 ms
+   samples come from the dense output, and at rtol 1e-6 they put the loading rate 2.4e-5 and an active-peak time
+   5.5 us off (1e-7: 4e-6 and 0.09 us; impact peak 9e-8), while the polish there would make gradients through
+   the metrics compile 1.6x longer (one gradient of the impact peak: 33 -> 54 s). Also measured, not adopted: a
+   vectorizable float64 log written in `jnp` (frexp and an atanh series, 2 ulp) costs 1.5 ns against XLA's
+   4.0 ns, which for the 12 logs of a step would save ~30 ns of the ~400 ns a member's step costs: under the
+   noise here.
+
 **Against the goals**: the table above is the measurement. The numba kernel was given the same step-based peak
 extraction (its fastest form) as well as the grid form; the ratio in the first rows is against the faster one.
 It also runs at rtol 1e-6 (the issue's setting), where wobblejax keeps its default 1e-7, which the core issue's
@@ -281,7 +308,6 @@ def main(argv=None) -> int:
     print(f"wobblejax batch: {t_wj:.2f} s", flush=True)
     t_nb_grid, nb = run_numba(v0s, ts)
     t_nb, nb_steps = run_numba(v0s, ts, at_steps=True)
-    t_nb7, nb7 = run_numba(v0s, ts, at_steps=True, rtol=1e-7)
     print(f"numba DP5(4):    {t_nb_grid:.2f} s on the grid, {t_nb:.2f} s at its steps", flush=True)
     sub = v0s[np.linspace(0, n_main - 1, n_scipy).round().astype(int)]
     t_sp_sub, sp = min((run_scipy(sub, ts) for _ in range(REPEAT)), key=lambda r: r[0])
@@ -351,12 +377,10 @@ def main(argv=None) -> int:
         "",
         "| implementation | members | seconds | simulations/s | wobblejax is |",
         "|---|---:|---:|---:|---:|",
-        f"| wobblejax `simulate_batch` (Tsit5, rtol 1e-7, default accuracy; chunks sharded over {len(devices)} "
-        f"devices) | {n_main} | {t_wj:.2f} | {thr(n_main, t_wj):,.0f} | 1 |",
+        f"| wobblejax `simulate_batch` (Tsit5, rtol {_sweep.BATCH_RTOL:g}, default accuracy; chunks sharded over "
+        f"{len(devices)} devices) | {n_main} | {t_wj:.2f} | {thr(n_main, t_wj):,.0f} | 1 |",
         f"| numba Dormand-Prince 5(4), rtol 1e-6, `prange` over {os.cpu_count()} cores, peaks from its own "
         f"steps | {n_main} | {t_nb:.2f} | {thr(n_main, t_nb):,.0f} | **{t_nb / t_wj:.2f}x** |",
-        f"| the same numba kernel at wobblejax's rtol 1e-7 (same tolerance), peaks from its own steps | {n_main} | "
-        f"{t_nb7:.2f} | {thr(n_main, t_nb7):,.0f} | {t_nb7 / t_wj:.2f}x |",
         f"| the same numba kernel sampling a {len(ts)}-point grid with its dense output | {n_main} | "
         f"{t_nb_grid:.2f} | {thr(n_main, t_nb_grid):,.0f} | {t_nb_grid / t_wj:.2f}x |",
         f"| scipy `solve_ivp` RK45, rtol 1e-6, Python loop ({n_scipy} members, extrapolated) | {n_main} | "
@@ -367,8 +391,7 @@ def main(argv=None) -> int:
         "Ratios are wobblejax throughput / the other's throughput (goals: >= 1.0x numba, >= 200x scipy). "
         "wobblejax, numba and scipy: best of 3 warm runs; naive diffrax (10 s): one. "
         "Mean accepted steps per member: wobblejax "
-        f"{np.mean(res.num_steps):.0f}, numba {np.mean(nb_steps[:, 4]):.0f} at rtol 1e-6 and "
-        f"{np.mean(nb7[:, 4]):.0f} at 1e-7.",
+        f"{np.mean(res.num_steps):.0f}, numba {np.mean(nb_steps[:, 4]):.0f}.",
         "",
         "Agreement of the peaks (same model, different integrators): "
         f"numba (grid) vs wobblejax impact {d_nb_imp:.1e}, active {d_nb_act:.1e}, numba (steps) impact "

@@ -50,13 +50,44 @@ def solve(body=None, shoe=None, v0=0.6, t1=0.25, area=2.0, dt=1e-4, rtol=1e-10, 
     return ts, force, sol.y.T, lambda t: sol.sol(t), body, shoe, area
 
 
+def dfdt(y, body, shoe, area):
+    """dF/dt (N/s) along the flow at a state with x1 > 0, from the contact law's partial derivatives."""
+    x1, v1 = y[0], y[4]
+    a1 = rhs(0.0, y, body, shoe, area)[4]
+    s = shoe
+    dfdx = s["a"] * s["b"] * x1 ** (s["b"] - 1) + s["c"] * s["d"] * x1 ** (s["d"] - 1) * np.sign(v1) * abs(v1) ** s["e"]
+    dfdv = s["c"] * x1 ** s["d"] * s["e"] * abs(v1) ** (s["e"] - 1)
+    return area * (dfdx * v1 + dfdv * a1)
+
+
+def max_loading_rate(ts, force, dense, body, shoe, area, impact_peak):
+    """Largest dF/dt (N/s) while F first rises from 20% to 80% of the impact peak: the band edges by
+    brentq, the largest dF/dt on a 2001-point grid of the band, refined by a bounded scalar search."""
+    f_at = _force_at(dense, shoe, area)
+    edges = []
+    for level in (0.2 * impact_peak, 0.8 * impact_peak):
+        k = int(np.argmax(force >= level))
+        edges.append(brentq(lambda t, level=level: f_at(t) - level, ts[k - 1], ts[k], xtol=1e-15))
+    rate = lambda t: dfdt(dense(t), body, shoe, area)  # noqa: E731
+    grid = np.linspace(*edges, 2001)
+    rates = np.array([rate(t) for t in grid])
+    k = int(np.argmax(rates))
+    best = rates[k]
+    if 0 < k < len(grid) - 1:
+        r = minimize_scalar(lambda t: -rate(t), bounds=(grid[k - 1], grid[k + 1]), method="bounded",
+                            options={"xatol": 1e-13})  # fmt: skip
+        best = max(best, -r.fun)
+    return float(best)
+
+
 def _force_at(dense, shoe, area):
     return lambda t: float(grf(dense(t)[0], dense(t)[4], shoe, area))
 
 
-def metrics(body=None, shoe=None, v0=0.6, t1=0.25, area=2.0):
+def metrics(body=None, shoe=None, v0=0.6, t1=0.25, area=2.0, with_max_loading_rate=False):
     """Impact peak (first local max in 50 ms), active peak (max after the following minimum), both
-    refined with a bounded scalar search on the dense solution; contact time by brentq."""
+    refined with a bounded scalar search on the dense solution; the maximum loading rate over the
+    20-80% band (``max_loading_rate``, if asked for); contact time by brentq."""
     ts, force, _, dense, body, shoe, area = solve(body, shoe, v0, t1, area)
     f_at = _force_at(dense, shoe, area)
     out = {}
@@ -69,6 +100,8 @@ def metrics(body=None, shoe=None, v0=0.6, t1=0.25, area=2.0):
         r = minimize_scalar(lambda t: -f_at(t), bounds=(ts[i - 1], ts[i + 1]), method="bounded",
                             options={"xatol": 1e-12})  # fmt: skip
         out["impact_peak"], out["impact_time"] = -r.fun, r.x
+        if with_max_loading_rate:
+            out["max_loading_rate"] = max_loading_rate(ts, force, dense, body, shoe, area, -r.fun)
         minima = [j for j in local_min if j > i]
         j0 = minima[0] if minima else len(ts)
         if j0 < len(ts):

@@ -39,16 +39,6 @@ def _case(name):
     return body, shoe, float(rng.uniform(0.5, 0.9))
 
 
-def _ref_dfdt(y, body, shoe, area):
-    """dF/dt along the reference flow (x1 > 0), from the contact law's partial derivatives."""
-    x1, v1 = y[0], y[4]
-    a1 = ref.rhs(0.0, y, body, shoe, area)[4]
-    s = shoe
-    dfdx = s["a"] * s["b"] * x1 ** (s["b"] - 1) + s["c"] * s["d"] * x1 ** (s["d"] - 1) * np.sign(v1) * abs(v1) ** s["e"]
-    dfdv = s["c"] * x1 ** s["d"] * s["e"] * abs(v1) ** (s["e"] - 1)
-    return area * (dfdx * v1 + dfdv * a1)
-
-
 def _ref_metrics(p):
     """Reference metrics; the impact peak located as the root of dF/dt (brentq, xtol 1e-16 s), since
     a bounded scalar search locates a maximum only to ~sqrt(eps) and its time would swamp the FD."""
@@ -56,7 +46,7 @@ def _ref_metrics(p):
     out = ref.metrics(body=body, shoe=shoe, v0=p["v0"])
     *_, dense, body, shoe, area = ref.solve(body, shoe, p["v0"])
     t0 = out["impact_time"]
-    t = brentq(lambda t: _ref_dfdt(dense(t), body, shoe, area), t0 - 2e-4, t0 + 2e-4, xtol=1e-16, rtol=1e-15)
+    t = brentq(lambda t: ref.dfdt(dense(t), body, shoe, area), t0 - 2e-4, t0 + 2e-4, xtol=1e-16, rtol=1e-15)
     y = dense(t)
     out["impact_time"], out["impact_peak"] = t, float(ref.grf(y[0], y[4], shoe, area))
     out["loading_rate"] = out["impact_peak"] / t

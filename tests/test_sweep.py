@@ -44,8 +44,9 @@ def test_grid_matches_per_member_simulate_and_mass_ratio_keeps_totals():
 
 
 def test_batch_save_grid_keeps_the_core_accuracy():
-    """The batch path saves every 0.25 ms after the 50 ms impact window: peaks must still match an
-    independent scipy DOP853 solution (1e-5 relative, 10 us) and simulate's uniform 0.1 ms grid."""
+    """The batch path samples at the solver's steps (at BATCH_RTOL): peaks must still match an
+    independent scipy DOP853 solution (1e-5 relative, 10 us), and the same solve sampled on
+    simulate's uniform 0.1 ms grid to within its tolerance."""
     import reference as ref
 
     cases = [(ref.TABLE1, ref.HARD, 0.6), (ref.TABLE1, ref.SOFT, 1.1)]
@@ -59,7 +60,7 @@ def test_batch_save_grid_keeps_the_core_accuracy():
     shoes = wj.Shoe(**{k: stack(1, k) for k in wj.Shoe.FIELDS})
     v0s = np.array([c[2] for c in cases])
     batch = wj.simulate_batch(bodies, shoes, v0s, chunk_size=CHUNK)
-    uniform = wj.simulate_batch(bodies, shoes, v0s, save_dt=1e-4, chunk_size=CHUNK)
+    uniform = wj.simulate_batch(bodies, shoes, v0s, save_dt=1e-4, rtol=_sweep.BATCH_RTOL, chunk_size=CHUNK)
     assert np.all(batch.status == 0)
     for i, (body, shoe, v0) in enumerate(cases):
         expected = ref.metrics(body=body, shoe=shoe, v0=v0)
@@ -67,7 +68,37 @@ def test_batch_save_grid_keeps_the_core_accuracy():
             got = getattr(batch.metrics, peak)[i]
             assert got == pytest.approx(expected[peak], rel=1e-5), (i, peak)
             assert abs(getattr(batch.metrics, time_)[i] - expected[time_]) < 10e-6, (i, time_)
-            assert got == pytest.approx(getattr(uniform.metrics, peak)[i], rel=1e-7), (i, peak)
+            # Two samplings of one solve (its steps, its dense output every 0.1 ms): within its tolerance.
+            assert got == pytest.approx(getattr(uniform.metrics, peak)[i], rel=_sweep.BATCH_RTOL), (i, peak)
+
+
+def test_batch_metrics_between_far_apart_steps_match_reference():
+    """At the default rtol the solver's steps near an impact peak can be 1.3 ms apart: the metrics
+    polish each feature on the solution itself (one Tsit5 step from a sample), not only on the
+    interpolant between samples. Members 3, 37 and 49 of this draw (flat low-v0 impact peaks, and a
+    maximum loading rate inside the band) missed the reference by up to 3e-4 without the polish."""
+    import reference as ref
+
+    rng = np.random.default_rng(11)
+    n = 64
+    body_draw = {k: v * rng.uniform(0.7, 1.3, n) for k, v in ref.TABLE1.items()}
+    shoe_draw = dict(a=1e6 * rng.uniform(0.7, 1.3, n), b=rng.uniform(1.3, 1.6, n), c=2e4 * rng.uniform(0.7, 1.3, n),
+                     d=rng.uniform(0.65, 0.85, n), e=rng.uniform(0.9, 1.15, n))  # fmt: skip
+    v0_draw = rng.uniform(0.2, 1.2, n)
+    picked = np.array([3, 37, 49, 0, 1])
+    bodies = wj.Body(**{k: v[picked] for k, v in body_draw.items()})
+    shoes = wj.Shoe(**{k: v[picked] for k, v in shoe_draw.items()})
+    batch = wj.simulate_batch(bodies, shoes, v0_draw[picked], chunk_size=CHUNK)
+    assert np.all(batch.status == 0)
+    for row, i in enumerate(picked):
+        body, shoe = ({k: v[i] for k, v in draw.items()} for draw in (body_draw, shoe_draw))
+        expected = ref.metrics(body=body, shoe=shoe, v0=v0_draw[i], with_max_loading_rate=True)
+        for peak, time_ in (("impact_peak", "impact_time"), ("active_peak", "active_time")):
+            assert getattr(batch.metrics, peak)[row] == pytest.approx(expected[peak], rel=1e-5), (i, peak)
+            assert abs(getattr(batch.metrics, time_)[row] - expected[time_]) < 10e-6, (i, time_)
+        rate = expected["impact_peak"] / expected["impact_time"]
+        assert batch.metrics.loading_rate[row] == pytest.approx(rate, rel=2e-5), i
+        assert batch.metrics.max_loading_rate[row] == pytest.approx(expected["max_loading_rate"], rel=1e-4), i
 
 
 def test_csv_round_trip(tmp_path):

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import math
+
+import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 
 from ._model import ground_force, vector_field
 from ._simulate import Run
+from ._solver import Tsit5
 
 IMPACT_WINDOW = 0.050  # s: the impact peak lies in the first 50 ms of contact (section 1)
 LOADING_BAND = (0.2, 0.8)  # fraction of the impact peak over which the maximum loading rate is taken
@@ -139,13 +143,62 @@ def _refine_max(ts, j, at):
         step = _polyval(slope, s) / jnp.where(_polyval(curve, s) < 0, _polyval(curve, s), -1.0)
         s = jnp.clip(s - step, 0.0, 1.0)
     t_ref, f_ref = ts[i] + s * h, _polyval(c, s)
-    return jnp.where(bracketed, t_ref, ts[j]), jnp.where(bracketed, f_ref, f_j[0])
+    return jnp.where(bracketed, t_ref, ts[j]), jnp.where(bracketed, f_ref, f_j[0]), i, bracketed
+
+
+def _state_at(run: Run, i, t):
+    """The state at time t (s), ``ts[i] <= t <= ts[i+1]``, by one Tsit5 step from sample i.
+
+    As accurate as the solver's own steps (the step is no longer than an accepted one), where an
+    interpolant between samples is not: at rtol 1e-6 the solver's steps near a 414 N impact peak
+    were 1.3 ms apart, and the quintic Hermite interpolant missed the peak by 1.7e-4
+    (benchmarks/RESULTS.md, note 14). The metrics find a feature on the interpolant, then polish it.
+    """
+    args = (run.body, run.shoe, run.area)
+    t0, y0 = run.ts[i], run.states[i]
+    y1, *_ = Tsit5().step(diffrax.ODETerm(vector_field), t0, t, y0, args, vector_field(t0, y0, args), False)
+    return y1
+
+
+def _polish(run: Run, fns, i, t_est, target, order: int):
+    """Polish a feature found on the interpolant of samples [i, i+1] near t_est (s).
+
+    Solves ``d^order F / dt^order = target`` (order 1, target 0: a maximum of F; order 0: where F
+    crosses a level; order 2, target 0: a maximum of dF/dt) by Newton on the Taylor series of F
+    about t_est, built from the exact derivatives of F up to order + 1 at the state one Tsit5 step
+    from sample i (the interpolant's estimate is microseconds off, so the next term is negligible,
+    and higher derivatives would multiply the cost of compiling gradients). The time stays within
+    the samples' interval. Returns (time (s), F (N), dF/dt (N/s)) there.
+    """
+    y = _state_at(run, i, t_est)
+    n = max(order + 2, 4 if order == 0 else 0)
+    derivatives = [fn(y) for fn in fns[:n]]
+
+    def taylor(k, tau):  # d^k F / dt^k at t_est + tau
+        return sum(derivatives[k + m] * tau**m / math.factorial(m) for m in range(n - k))
+
+    tau = jnp.zeros_like(t_est)
+    for _ in range(3):
+        slope = taylor(order + 1, tau)
+        tau = tau - jnp.where(slope != 0, (taylor(order, tau) - target) / jnp.where(slope != 0, slope, 1.0), 0.0)
+    tau = jnp.clip(tau, run.ts[i] - t_est, run.ts[i + 1] - t_est)
+    return t_est + tau, taylor(0, tau), taylor(1, tau)
+
+
+def _polish_maxima(run: Run, fns, *found):
+    """Polish maxima of F found by ``_refine_max`` (time, value, interval, bracketed) in one vmapped
+    call (one traced copy of the step: compile time); a maximum its interval did not bracket keeps
+    the interpolant's (time, value). Returns [(time, value), ...]."""
+    t, f, i, bracketed = (jnp.stack(column) for column in zip(*found, strict=True))
+    polished_t, polished_f, _ = jax.vmap(lambda i, t: _polish(run, fns, i, t, 0.0, order=1))(i, t)
+    times, values = jnp.where(bracketed, polished_t, t), jnp.where(bracketed, polished_f, f)
+    return list(zip(times, values, strict=True))
 
 
 def _crossing(ts, f, df, ddf_at, level, allowed):
     """First upward crossing of ``level`` by F among the allowed intervals [i, i+1].
 
-    Returns (time, dF/dt there, found), both from the local quintic Hermite interpolant (Newton,
+    Returns (time, dF/dt there, found, i), from the local quintic Hermite interpolant (Newton,
     unrolled, so differentiable).
     """
     n = ts.shape[0]
@@ -161,7 +214,7 @@ def _crossing(ts, f, df, ddf_at, level, allowed):
     for _ in range(8):
         d = _polyval(slope, s)
         s = jnp.clip(s - (_polyval(c, s) - level) / jnp.where(d > 0, d, 1.0), 0.0, 1.0)
-    return ts[i] + s * h, jnp.where(found, _polyval(slope, s) / h, -jnp.inf), found
+    return ts[i] + s * h, jnp.where(found, _polyval(slope, s) / h, -jnp.inf), found, i
 
 
 def _first(mask):
@@ -169,9 +222,14 @@ def _first(mask):
     return jnp.argmax(mask), jnp.any(mask)
 
 
-def _metrics_one(run: Run) -> Metrics:
+def _metrics_one(run: Run, polish: bool = False) -> Metrics:
+    """Metrics of one run. ``polish`` (static): finish every feature on the solution (``_polish``),
+    for samples far apart (the batch path saves at the solver's steps); on a save grid (0.1 ms in
+    ``simulate``) the interpolant is already accurate, and the polish would double the time to compile
+    gradients through the metrics."""
     ts = run.ts
-    _, d1, _, _ = _flow_derivatives(run)
+    fns = _flow_derivatives(run)
+    d1 = fns[1]
     f, df = run.grf, jax.vmap(d1)(run.states)
     at = _derivatives_at(run)
     peak_at = lambda k: (f[jnp.clip(k, 0, f.shape[0] - 1)], df[jnp.clip(k, 0, f.shape[0] - 1)], at(k)[2])  # noqa: E731
@@ -185,7 +243,7 @@ def _metrics_one(run: Run) -> Metrics:
     rising_then_falling = jnp.concatenate([rising_then_falling, jnp.zeros(1, bool)])
     i_imp, has_imp = _first(rising_then_falling & (ts <= IMPACT_WINDOW))
     j_imp = jnp.where(f[i_imp + 1] > f[i_imp], i_imp + 1, i_imp)
-    impact_time, impact_peak = _refine_max(ts, j_imp, peak_at)
+    impact = _refine_max(ts, j_imp, peak_at)
 
     # First local minimum after the impact peak, then the largest GRF after it.
     falling_then_rising = (df[:-1] < 0) & (df[1:] >= 0)
@@ -195,20 +253,36 @@ def _metrics_one(run: Run) -> Metrics:
     j_act = jnp.argmax(jnp.where(idx > start, f, -jnp.inf))
     last = jnp.argmax(ts >= ts[-1])  # the end of the window (rows after it may repeat it)
     has_act = (j_act < last) & (start < ts.shape[0]) & (j_act > 0)
-    active_time, active_peak = _refine_max(ts, j_act, peak_at)
+    active = _refine_max(ts, j_act, peak_at)
+    if polish:
+        impact, active = _polish_maxima(run, fns, impact, active)
+    (impact_time, impact_peak, *_), (active_time, active_peak, *_) = impact, active
 
     # Loading rates up to the impact peak. The largest dF/dt over the 20-80% band is the largest of:
-    # the slope where F crosses each band edge (exact on the interpolant, so independent of the save
+    # the slope where F crosses each band edge (located, not sampled, so independent of the save
     # step), and an interior maximum of dF/dt inside the band.
     lo, hi = LOADING_BAND
     rising = idx < jnp.where(f[i_imp + 1] > f[i_imp], i_imp + 1, i_imp)
-    t_lo, rate_lo, has_lo = _crossing(ts, f, df, ddf_at, lo * impact_peak, rising)
-    t_hi, rate_hi, has_hi = _crossing(ts, f, df, ddf_at, hi * impact_peak, rising)
+    t_lo, rate_lo, has_lo, i_lo = _crossing(ts, f, df, ddf_at, lo * impact_peak, rising)
+    t_hi, rate_hi, has_hi, i_hi = _crossing(ts, f, df, ddf_at, hi * impact_peak, rising)
+    if polish:
+        i, t_edge = jnp.stack([i_lo, i_hi]), jnp.stack([t_lo, t_hi])
+        level = jnp.stack([lo * impact_peak, hi * impact_peak])
+        t_edge, _, rate_edge = jax.vmap(lambda *a: _polish(run, fns, *a, order=0))(i, t_edge, level)
+        (t_lo, t_hi), (rate_lo, rate_hi) = t_edge, jnp.where(jnp.stack([has_lo, has_hi]), rate_edge, -jnp.inf)
     in_band = (ts >= t_lo) & (ts <= t_hi)
     j_rate = jnp.argmax(jnp.where(in_band, df, -jnp.inf))
     # d4F/dt4 is taken as 0: the interior candidate only has to be found, the edges bound it anyway.
-    t_in, rate_in = _refine_max(ts, j_rate, rate_at)
-    rate_in = jnp.where((t_in >= t_lo) & (t_in <= t_hi), rate_in, -jnp.inf)
+    # Polished also where the ends of the interval show no maximum of dF/dt: between samples ~1.5 ms
+    # apart an interval can hold a minimum and a maximum of it. A polished value is dF/dt at a point
+    # of the solution, so the largest candidate inside the band is kept.
+    t_in, rate_in, i, bracketed = _refine_max(ts, j_rate, rate_at)
+    inside = lambda t, rate: jnp.where((t >= t_lo) & (t <= t_hi), rate, -jnp.inf)  # noqa: E731
+    rate_in = inside(t_in, rate_in)
+    if polish:
+        t_polished, _, rate_polished = _polish(run, fns, i, t_in, order=2, target=0.0)
+        rate_polished = inside(t_polished, rate_polished)
+        rate_in = jnp.where(bracketed, rate_polished, jnp.maximum(rate_in, rate_polished))
     rate_in = jnp.where(jnp.any(in_band), jnp.maximum(rate_in, df[j_rate]), -jnp.inf)
     max_rate = jnp.maximum(jnp.maximum(rate_lo, rate_hi), rate_in)
     max_rate = jnp.where(has_lo & has_hi, max_rate, nan)
@@ -255,6 +329,7 @@ def metrics(run: Run) -> Metrics:
 
     Peaks are refined between saved samples with a quintic Hermite interpolant built from the exact
     time derivatives of the GRF along the vector field, so they do not depend on the save step and
-    are differentiable. A feature that does not exist is NaN, with its flag False.
+    are differentiable. (Batches saved at the solver's steps, far apart, also polish each feature on
+    the solution itself: ``simulate_batch``.) A feature that does not exist is NaN, with its flag False.
     """
     return _metrics_jit(run)

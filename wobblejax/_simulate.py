@@ -21,6 +21,12 @@ DEFAULT_RTOL = 1e-7
 DEFAULT_ATOL = 1e-10
 DEFAULT_SAVE_DT = 1e-4  # s (0.1 ms)
 DEFAULT_MAX_STEPS = 20_000
+#: First solver step (s). At touchdown x1 = 0, where the contact law's x^d (d < 1) has an unbounded
+#: derivative: diffrax's initial-step heuristic sees F = 0 there and starts with 0.2-1.6 ms, and
+#: the error estimate of a step across that singular start understates its error (the impact peak
+#: was 2e-5 off at rtol 1e-6). From 1 us the controller resolves the start in ~3 more steps (it
+#: grows a step at most 10x), and the error estimate holds again (benchmarks/RESULTS.md, note 14).
+INITIAL_STEP = 1e-6
 
 
 class Run(eqx.Module):
@@ -98,7 +104,7 @@ def _solve(
         Tsit5(),
         t0=0.0,
         t1=t1,
-        dt0=None,
+        dt0=jnp.minimum(INITIAL_STEP, t1),
         y0=safe_y0,
         args=(safe_body, safe_shoe, safe_area),
         saveat=diffrax.SaveAt(t0=True, steps=True) if save_steps else diffrax.SaveAt(ts=ts),

@@ -27,6 +27,12 @@ from ._model import touchdown_state
 from ._params import Body, Shoe
 from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, DEFAULT_SAVE_DT, STATUS, _solve, simulate
 
+#: rtol of the batch path at the solver's steps (``save_dt=None``); on a save grid it is simulate's
+#: ``DEFAULT_RTOL``. There the metrics polish every feature on the solution, which keeps them within
+#: 1e-5 at rtol 1e-6 (64 random members: impact peak 2.5e-7, maximum loading rate 9.5e-6), more
+#: accurate than the dense grid at 1e-7 and in 2/3 of its steps (benchmarks/RESULTS.md, note 14).
+BATCH_RTOL = 1e-6
+
 #: Grid names besides the Body and Shoe fields: touchdown velocity (m/s) and the mass ratios of
 #: section 2, r_lm = m1/m2 at constant m1 + m2 and r_um = m3/m4 at constant m3 + m4.
 EXTRA_NAMES = ("v0", "r_lm", "r_um")
@@ -99,7 +105,7 @@ def _chunk(members, area, rtol, atol, *, t1: float, save_dt: float, max_steps: i
             max_steps=max_steps, throw=False, adjoint=diffrax.RecursiveCheckpointAdjoint(), ts=ts,
             save_steps=ts is None,
         )  # fmt: skip
-        return _metrics_one(run), run.status, run.num_steps
+        return _metrics_one(run, polish=ts is None), run.status, run.num_steps
 
     return jax.vmap(one)(members)
 
@@ -524,6 +530,8 @@ def _settings(t1, area, save_dt, rtol, atol, max_steps) -> dict:
     if max_steps is None:
         max_steps = max(256, math.ceil(BATCH_STEPS_PER_SECOND * float(t1)))
         retry_max_steps = max(DEFAULT_MAX_STEPS, 16 * max_steps)
+    if rtol is None:
+        rtol = BATCH_RTOL if save_dt is None else DEFAULT_RTOL
     for name, value in (("area", area), ("rtol", rtol), ("atol", atol)):
         v = float(value)
         if not (math.isfinite(v) and v > 0):
@@ -543,7 +551,7 @@ def simulate_batch(
     t1: float = 0.25,
     area=2.0,
     save_dt: float | None = BATCH_SAVE_DT,
-    rtol=DEFAULT_RTOL,
+    rtol=None,
     atol=DEFAULT_ATOL,
     max_steps: int | None = None,
     chunk_size: int | None = None,
@@ -554,13 +562,15 @@ def simulate_batch(
 ) -> BatchResult:
     """Metrics of an arbitrary batch: Body/Shoe pytrees whose leaves are scalars or shape (n,), v0s (m/s).
 
-    Every member is ``metrics(simulate(body_i, shoe_i, v0=v0_i, ..., throw=False))``; a member that
-    fails (invalid value, step limit) gets its ``status`` code and NaN metrics, the others go on.
+    Every member is ``metrics(simulate(body_i, shoe_i, v0=v0_i, ..., throw=False))`` (at the solver's
+    steps, with each feature also polished on the solution); a member that fails (invalid value,
+    step limit) gets its ``status`` code and NaN metrics, the others go on.
 
     Args:
         bodies, shoes, v0s: the members; scalars broadcast. Bodies/Shoes with out-of-range values
             can be built with ``jax.tree_util.tree_map`` from valid ones (they become status 1).
-        t1, area, rtol, atol: as in :func:`wobblejax.simulate`.
+        t1, area, atol: as in :func:`wobblejax.simulate`.
+        rtol: default ``BATCH_RTOL`` (1e-6) at the solver's steps, simulate's 1e-7 on a save grid.
         max_steps: solver step limit, also the length of the step buffer; default 256 per 0.25 s,
             with members that need more rerun at simulate's limit (20,000 steps).
         save_dt: None (default) samples the trajectory at the solver's own steps, which is all the
@@ -596,7 +606,7 @@ def sweep(
     t1: float = 0.25,
     area=2.0,
     save_dt: float | None = BATCH_SAVE_DT,
-    rtol=DEFAULT_RTOL,
+    rtol=None,
     atol=DEFAULT_ATOL,
     max_steps: int | None = None,
     chunk_size: int | None = None,
@@ -626,7 +636,7 @@ def sweep(
                       resume=resume, devices=devices)  # fmt: skip
 
 
-def sweep_axes(body, shoe, grids: dict, *, v0=0.6, t1=0.25, area=2.0, save_dt=BATCH_SAVE_DT, rtol=DEFAULT_RTOL,
+def sweep_axes(body, shoe, grids: dict, *, v0=0.6, t1=0.25, area=2.0, save_dt=BATCH_SAVE_DT, rtol=None,
                atol=DEFAULT_ATOL, max_steps=None, chunk_size=None, progress=None, out=None,
                resume=False, devices=None) -> SweepResult:  # fmt: skip
     """:func:`sweep` with the axes as one ordered dict (``v0`` may be one of them); for the CLI."""
