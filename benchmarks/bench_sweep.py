@@ -148,12 +148,16 @@ per member on one core at rtol 1e-6: XLA's batched arithmetic is not the limit; 
 
 **Against the goals**: the table above is the measurement. The numba kernel was given the same step-based peak
 extraction (its fastest form) as well as the grid form; the ratio in the first rows is against the faster one.
-It also runs at rtol 1e-6 (the issue's setting), where wobblejax keeps its default 1e-7, which the core issue's
-1e-5 peak accuracy needs (rtol 1e-6 gave 2.3e-5): about 1.3x more steps for wobblejax. The vmapped loop alone
-(no saving, no metrics) costs ~30-37 core-us per member, the numba kernel 42-56 core-us per simulation in all;
-the rest of the gap is the predicated step buffer and the metrics (together about as much as the loop), and the
-two cores that XLA's CPU runtime keeps only ~60-70% busy. A bare JAX while-loop was measured at ~0.3 us per
-member and step against ~0.4 for diffrax's, so leaving diffrax would not close the gap either.
+Both now run at rtol 1e-6, and wobblejax needs fewer steps than the kernel (Tsit5 against Dormand-Prince, the
+table's step counts) while its peaks stay within 1e-5 of a tight solve (note 14); so the gap left is the cost of
+a step, not the number of steps: ~0.85 core-us per member and step for the vmapped loop with its step buffer and
+polished metrics (two devices sharing two cores), against ~0.5-0.65 core-us for the kernel with its peaks. Note
+13 says where a step's time goes in XLA's CPU runtime: ~30 kernels, each with a fixed dispatch, on two cores it
+keeps only ~60-70% busy. A bare JAX while-loop was measured at ~0.3 us per member and step against ~0.4 for
+diffrax's, so leaving diffrax would not close the gap either. Both sides' throughput moves between runs on this
+shared machine (numba 36,000 to 47,000 simulations/s in three runs); the ratio was 0.47x and 0.62x in the two
+runs before note 14, and 0.65x and 0.53x in the two after it (2026-12-15 13:00 and 13:09 UTC; the table above is
+the second).
 """
 
 HOWTO = """## Running sweeps at scale (text for the README)
@@ -180,6 +184,11 @@ res.to_csv("v0.csv"); res.plot("v0.png")
 
 GRID_SAVE_DT = 2.5e-4  # s, after the 50 ms impact window, for the grid-based competitors
 RTOL_COMPILED = 1e-6  # the compiled kernel's and scipy's tolerance (issue 3)
+def _rtol_text(rtol: float) -> str:
+    return f"{rtol:.0e}".replace("e-0", "e-")
+
+
+RTOL_BATCH, RTOL_GRID = _rtol_text(_sweep.BATCH_RTOL), _rtol_text(_sweep.DEFAULT_RTOL)  # wobblejax's defaults
 REPEAT = 3  # timings are the best of 3 warm runs (the shared machine is noisy), naive diffrax's one
 ATOL_COMPILED = 1e-10
 
@@ -377,7 +386,7 @@ def main(argv=None) -> int:
         "",
         "| implementation | members | seconds | simulations/s | wobblejax is |",
         "|---|---:|---:|---:|---:|",
-        f"| wobblejax `simulate_batch` (Tsit5, rtol {_sweep.BATCH_RTOL:g}, default accuracy; chunks sharded over "
+        f"| wobblejax `simulate_batch` (Tsit5, rtol {RTOL_BATCH}, default accuracy; chunks sharded over "
         f"{len(devices)} devices) | {n_main} | {t_wj:.2f} | {thr(n_main, t_wj):,.0f} | 1 |",
         f"| numba Dormand-Prince 5(4), rtol 1e-6, `prange` over {os.cpu_count()} cores, peaks from its own "
         f"steps | {n_main} | {t_nb:.2f} | {thr(n_main, t_nb):,.0f} | **{t_nb / t_wj:.2f}x** |",
@@ -410,8 +419,8 @@ def main(argv=None) -> int:
         f"{t_a1:.2f} | {thr(n_ablation, t_a1):,.0f} | {t_a0 / t_a1:.2f}x |",
         f"| + coarser save grid ({len(ts)} samples instead of 2501) | {t_a2:.2f} | {thr(n_ablation, t_a2):,.0f} | "
         f"{t_a1 / t_a2:.2f}x |",
-        f"| + save at the solver's own steps, no interpolation (the default) | {t_a3:.2f} | "
-        f"{thr(n_ablation, t_a3):,.0f} | {t_a2 / t_a3:.2f}x |",
+        f"| + save at the solver's own steps, no interpolation (the default; there rtol {RTOL_BATCH} instead of "
+        f"{RTOL_GRID}, features polished: note 14) | {t_a3:.2f} | {thr(n_ablation, t_a3):,.0f} | {t_a2 / t_a3:.2f}x |",
         f"| + batch axis sharded over {len(devices)} CPU devices | {t_a4:.2f} | {thr(n_ablation, t_a4):,.0f} | "
         f"{t_a3 / t_a4:.2f}x |",
         "",

@@ -165,13 +165,15 @@ def _polish(run: Run, fns, i, t_est, target, order: int):
 
     Solves ``d^order F / dt^order = target`` (order 1, target 0: a maximum of F; order 0: where F
     crosses a level; order 2, target 0: a maximum of dF/dt) by Newton on the Taylor series of F
-    about t_est, built from the exact derivatives of F up to order + 1 at the state one Tsit5 step
-    from sample i (the interpolant's estimate is microseconds off, so the next term is negligible,
-    and higher derivatives would multiply the cost of compiling gradients). The time stays within
-    the samples' interval. Returns (time (s), F (N), dF/dt (N/s)) there.
+    about t_est, built from the exact derivatives of F at the state one Tsit5 step from sample i:
+    up to order + 1 (the interpolant's maximum is microseconds off, so the next term is negligible),
+    and up to the third for a crossing, whose slope there is the result and whose estimate can be
+    further off near the touchdown singularity (without it: 4e-6 instead of 7e-8 in the maximum
+    loading rate at rtol 1e-7). The time stays within the samples' interval. Returns (time (s),
+    F (N), dF/dt (N/s)) there.
     """
     y = _state_at(run, i, t_est)
-    n = max(order + 2, 4 if order == 0 else 0)
+    n = 4 if order == 0 else order + 2  # how many derivatives of F (from the 0th) the series uses
     derivatives = [fn(y) for fn in fns[:n]]
 
     def taylor(k, tau):  # d^k F / dt^k at t_est + tau
@@ -225,8 +227,8 @@ def _first(mask):
 def _metrics_one(run: Run, polish: bool = False) -> Metrics:
     """Metrics of one run. ``polish`` (static): finish every feature on the solution (``_polish``),
     for samples far apart (the batch path saves at the solver's steps); on a save grid (0.1 ms in
-    ``simulate``) the interpolant is already accurate, and the polish would double the time to compile
-    gradients through the metrics."""
+    ``simulate``) the interpolant is already accurate, and the polish would make gradients through
+    the metrics compile 1.6x longer."""
     ts = run.ts
     fns = _flow_derivatives(run)
     d1 = fns[1]

@@ -30,7 +30,8 @@ from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, DEFAULT_SA
 #: rtol of the batch path at the solver's steps (``save_dt=None``); on a save grid it is simulate's
 #: ``DEFAULT_RTOL``. There the metrics polish every feature on the solution, which keeps them within
 #: 1e-5 at rtol 1e-6 (64 random members: impact peak 2.5e-7, maximum loading rate 9.5e-6), more
-#: accurate than the dense grid at 1e-7 and in 2/3 of its steps (benchmarks/RESULTS.md, note 14).
+#: accurate than this path was at 1e-7 without the polish (5.5e-6, 9.4e-5), in 2/3 of the steps
+#: (benchmarks/RESULTS.md, note 14).
 BATCH_RTOL = 1e-6
 
 #: Grid names besides the Body and Shoe fields: touchdown velocity (m/s) and the mass ratios of
