@@ -101,6 +101,12 @@ def test_batch_metrics_between_far_apart_steps_match_reference():
         assert batch.metrics.max_loading_rate[row] == pytest.approx(expected["max_loading_rate"], rel=1e-4), i
 
 
+def test_batch_of_one_body_at_a_list_of_velocities():
+    res = wj.simulate_batch(wj.Body(), wj.Shoe.hard(), [0.4, 0.8], chunk_size=CHUNK)
+    assert res.shape == (2,) and np.all(res.status == 0)
+    assert res.metrics.impact_peak[1] > res.metrics.impact_peak[0]  # faster touchdown, larger peak
+
+
 def test_csv_round_trip(tmp_path):
     res = wj.sweep(wj.Body(), wj.Shoe.hard(), k2=[4e3, 8e3], v0=[0.3, 0.6, 1.0], chunk_size=CHUNK)
     path = tmp_path / "sweep.csv"

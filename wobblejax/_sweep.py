@@ -589,6 +589,7 @@ def simulate_batch(
     ``jax.distributed.initialize``, every process; each process computes its share and all
     processes receive the full result in member order.
     """
+    v0s = np.asarray(v0s, dtype=np.float64)  # a list of velocities is one leaf, not many scalars
     n = _batch_size(bodies, shoes, v0s)
     members = {name: _leaf(getattr(bodies, name), n, name) for name in Body.FIELDS}
     members.update({name: _leaf(getattr(shoes, name), n, name) for name in Shoe.FIELDS})
