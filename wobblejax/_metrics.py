@@ -126,7 +126,8 @@ def _refine_max(ts, j, at):
     ``at(k)`` gives (value, slope, curvature) at the samples k. Brackets [j, j+1] if the value is
     still rising at j, else [j-1, j]; a bracket without a sign change of the slope (a maximum at the
     edge of the data) returns the sample itself. Newton on the interpolant's slope, unrolled, so the
-    result is differentiable.
+    result is differentiable. Returns (time, value, i, bracketed): the bracket is [i, i+1], for
+    ``_polish`` to finish.
     """
     n = ts.shape[0]
     f_j, df_j, _ = at(j[None])
