@@ -336,3 +336,15 @@ def metrics(run: Run) -> Metrics:
     the solution itself: ``simulate_batch``.) A feature that does not exist is NaN, with its flag False.
     """
     return _metrics_jit(run)
+
+
+def _takeoff_time(t0, h, f, df, ddf):
+    """Where F returns to zero in the sample interval [t0, t0 + h] (s), from F, dF/dt and d2F/dt2 at
+    t0: the root of the 2nd-order Taylor polynomial, by Newton (unrolled), kept inside the interval
+    (``_metrics_one``'s take-off refinement, for the batch integrator's interval)."""
+    tau = jnp.clip(-f / jnp.where(df < 0, df, -1.0), 0.0, h)
+    for _ in range(4):
+        val = f + df * tau + 0.5 * ddf * tau**2
+        slope = df + ddf * tau
+        tau = jnp.clip(tau - val / jnp.where(slope < 0, slope, -1.0), 0.0, h)
+    return t0 + tau

@@ -1,9 +1,12 @@
 """Batches and grids of simulations: chunked, sharded over devices and processes, resumable.
 
-One path: every member goes through :func:`wobblejax.simulate` (``throw=False``) and the same
-metrics as :func:`wobblejax.metrics`, under one ``jit`` per chunk shape, ``vmap``-ed over the
-members of a chunk whose batch axis is sharded over every device JAX sees (all processes, with
-``jax.distributed``). Results are plain numpy arrays, in member order, on every process.
+One path: every member is integrated by the batch integrator (``_batch``: the model, step and
+controller of :func:`wobblejax.simulate`, fused over a struct of arrays, the metrics' features found in
+the loop and refined as :func:`wobblejax.metrics` refines them), under one ``jit`` per chunk shape,
+the chunk's batch axis sharded over every device JAX sees (all processes, with ``jax.distributed``),
+each device running its own loop. With a save grid (``save_dt`` given) a member is
+``simulate`` itself, vmapped, for comparisons with it. Results are plain numpy arrays, in member
+order, on every process.
 """
 
 from __future__ import annotations
@@ -21,7 +24,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _batch
 from ._atomic import atomic_path
+from ._batch import MAX_RECORD_ROWS, RECORD_ROWS
 from ._metrics import IMPACT_WINDOW, METRIC_KEYS, Metrics, _metrics_one
 from ._model import touchdown_state
 from ._params import Body, Shoe
@@ -116,39 +121,46 @@ def _mesh(devices=None):
     return jax.sharding.Mesh(devices, ("batch",))
 
 
-def _compute_chunk(members: dict[str, np.ndarray], settings: dict, mesh) -> dict[str, np.ndarray]:
-    """Run one padded chunk sharded over the mesh; return numpy arrays (on every process)."""
+def _compute_chunk(members: dict[str, np.ndarray], settings: dict, mesh, rows: int = RECORD_ROWS) -> dict[str, np.ndarray]:
+    """Run one padded chunk sharded over the mesh; return numpy arrays (on every process).
+
+    At the solver's steps (``save_dt=None``) the chunk runs in the batch integrator (``_batch``),
+    each device its own loop on its block of members; on a save grid, in ``simulate`` vmapped."""
     sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
     global_in = {
         k: jax.make_array_from_callback(v.shape, sharding, lambda idx, v=v: v[idx]) for k, v in members.items()
     }
-    m, status, steps = _chunk(
-        global_in,
-        jnp.asarray(settings["area"], jnp.float64),
-        jnp.asarray(settings["rtol"], jnp.float64),
-        jnp.asarray(settings["atol"], jnp.float64),
-        t1=settings["t1"],
-        save_dt=settings["save_dt"],
-        max_steps=settings["max_steps"],
-    )
-    tree = {**{name: getattr(m, name) for name in METRIC_KEYS}, **{n: getattr(m, n) for n in _FLAG_NAMES}}
-    tree.update(status=status, num_steps=steps)
+    scalars = [jnp.asarray(settings[k], jnp.float64) for k in ("area", "rtol", "atol")]
+    if settings["save_dt"] is None:
+        tree = _batch.compiled(mesh, settings["t1"], rows)(global_in, *scalars, jnp.int32(settings["max_steps"]))
+    else:
+        m, status, steps = _chunk(global_in, *scalars, t1=settings["t1"], save_dt=settings["save_dt"],
+                                  max_steps=settings["max_steps"])  # fmt: skip
+        tree = {**{name: getattr(m, name) for name in METRIC_KEYS}, **{n: getattr(m, n) for n in _FLAG_NAMES}}
+        tree.update(status=status, num_steps=steps, short=jnp.zeros_like(status, bool))
     if jax.process_count() > 1:
         from jax.experimental import multihost_utils
 
         tree = multihost_utils.process_allgather(tree, tiled=True)
     part = {k: np.array(v) for k, v in tree.items()}
-    # Members that outgrew the default step buffer run again with the larger limit (every process
-    # sees the same gathered status, so all of them take this branch together).
-    short = np.flatnonzero(part["status"] == 2)
-    if settings["retry_max_steps"] and short.size:
+    short = part.pop("short")
+    # Members that outgrew the first step limit run again with simulate's, and members whose rise to
+    # the impact peak outgrew the record with a longer one (every process sees the same gathered
+    # status, so all of them take this branch together).
+    again = np.flatnonzero(((part["status"] == 2) & bool(settings["retry_max_steps"])) | short)
+    if again.size and (settings["retry_max_steps"] or rows < MAX_RECORD_ROWS):
         ndev = mesh.devices.size
-        size = int(math.ceil((1 << (short.size - 1).bit_length()) / ndev) * ndev)
-        rows = np.concatenate([short, np.repeat(short[-1:], size - short.size)])
-        larger = {**settings, "max_steps": settings["retry_max_steps"], "retry_max_steps": 0}
-        again = _compute_chunk({k: v[rows] for k, v in members.items()}, larger, mesh)
+        size = int(math.ceil((1 << (again.size - 1).bit_length()) / ndev) * ndev)
+        picked = np.concatenate([again, np.repeat(again[-1:], size - again.size)])
+        larger = {**settings, "max_steps": settings["retry_max_steps"] or settings["max_steps"], "retry_max_steps": 0}
+        redo = _compute_chunk({k: v[picked] for k, v in members.items()}, larger, mesh,
+                              rows=4 * rows if short.any() else rows)  # fmt: skip
         for k in part:
-            part[k][short] = again[k][: short.size]
+            part[k][again] = redo[k][: again.size]
+    elif short.any():  # a rise longer than the longest record: reported as a step limit, never truncated
+        part["status"][short] = 2
+        for name in list(METRIC_KEYS) + list(_FLAG_NAMES):
+            part[name][short] = False if name in _FLAG_NAMES else np.nan
     return part
 
 
