@@ -260,34 +260,27 @@ class SobolResult:
         }
 
 
-@eqx.filter_jit
-def _batch_metrics(body, shoe, v0, names, t1, save_dt, rtol, atol, max_steps):
-    def one(body, shoe, v0):
-        return _metric_vector(body, shoe, v0, names, jnp.asarray(2.0), rtol, atol, t1=t1, save_dt=save_dt,
-                              max_steps=max_steps, adjoint=None, throw=False)  # fmt: skip
-
-    return jax.vmap(one)(body, shoe, v0)
-
-
 def evaluate_batch(
     samples: np.ndarray,
     names: Sequence[str] = ("impact_peak", "active_peak"),
     *,
     columns: Sequence[str] = PARAMETERS,
-    chunk: int = 512,
+    chunk: int | None = None,
     t1: float = 0.25,
-    save_dt: float = 5e-4,
-    rtol=DEFAULT_RTOL,
+    save_dt: float | None = None,
+    rtol=None,
     atol=DEFAULT_ATOL,
-    max_steps: int = DEFAULT_MAX_STEPS,
+    max_steps: int | None = None,
     progress: bool = False,
 ) -> np.ndarray:
     """Metrics (n, len(names)) of n parameter rows (columns named by ``columns``), NaN where absent.
 
-    A plain chunked ``jax.vmap`` of simulate + metrics with ``throw=False``: the last chunk is padded
-    so that every chunk has one shape (one compilation). The peaks are refined between samples, so
-    the coarser ``save_dt`` (0.5 ms) changes them by < 1e-5 relative and saves most of the cost.
+    The package's one batch path, :func:`wobblejax.simulate_batch` (at the solver's steps by default,
+    ``rtol`` ``BATCH_RTOL``; ``save_dt``, ``chunk`` (members per compiled call), ``max_steps`` as there);
+    a member that fails (``throw=False`` semantics) gives NaN.
     """
+    from ._sweep import simulate_batch
+
     names = _check_metrics(names)
     samples = np.asarray(samples, dtype=np.float64)
     columns = tuple(columns)
@@ -296,29 +289,16 @@ def evaluate_batch(
     unknown = set(columns) - set(PARAMETERS)
     if unknown:
         raise ValueError(f"unknown parameter {sorted(unknown)[0]!r}")
-    n = samples.shape[0]
-    chunk = max(1, min(int(chunk), n))
     defaults = {**{f: getattr(Body(), f) for f in Body.FIELDS}, **{f: getattr(Shoe.hard(), f) for f in Shoe.FIELDS}}
     defaults["v0"] = 0.6
-    rtol, atol = jnp.asarray(rtol, jnp.float64), jnp.asarray(atol, jnp.float64)
-    out = np.empty((n, len(names)))
-    starts = range(0, n, chunk)
-    if progress:
-        from tqdm.auto import tqdm
-
-        starts = tqdm(starts, desc="simulations", unit="chunk")
-    for start in starts:
-        block = samples[start : start + chunk]
-        m = block.shape[0]
-        if m < chunk:
-            block = np.concatenate([block, np.repeat(block[-1:], chunk - m, axis=0)])
-        col = {p: block[:, i] for i, p in enumerate(columns)}
-        values = {p: jnp.asarray(col[p]) if p in col else jnp.full(chunk, defaults[p]) for p in PARAMETERS}
-        body = Body(**{f: values[f] for f in Body.FIELDS})
-        shoe = Shoe(**{f: values[f] for f in Shoe.FIELDS})
-        result = _batch_metrics(body, shoe, values["v0"], names, t1, save_dt, rtol, atol, max_steps)
-        out[start : start + m] = np.asarray(result)[:m]
-    return out
+    col = {p: samples[:, i] for i, p in enumerate(columns)}
+    values = {p: col[p] if p in col else float(defaults[p]) for p in PARAMETERS}
+    # Unvalidated pytrees (tree_unflatten): an out-of-range row is a failed member (NaN), not an error.
+    body = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(Body()), [values[f] for f in Body.FIELDS])
+    shoe = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(Shoe.hard()), [values[f] for f in Shoe.FIELDS])
+    res = simulate_batch(body, shoe, values["v0"], t1=t1, save_dt=save_dt, rtol=rtol, atol=atol, max_steps=max_steps,
+                         chunk_size=chunk, progress=progress or False)  # fmt: skip
+    return np.stack([np.asarray(getattr(res.metrics, m), dtype=np.float64) for m in names], axis=1)
 
 
 def sobol(
@@ -329,8 +309,8 @@ def sobol(
     seed: int = 0,
     num_resamples: int = 1000,
     conf_level: float = 0.95,
-    chunk: int = 512,
-    save_dt: float = 5e-4,
+    chunk: int | None = None,
+    save_dt: float | None = None,
     max_missing: float = 0.01,
     progress: bool = False,
 ) -> SobolResult:
@@ -338,7 +318,7 @@ def sobol(
 
     Saltelli sampling of a scrambled Sobol' sequence and the Saltelli (2010) / Jansen estimators
     with bootstrap confidence intervals, both from SALib (extra ``sobol``); ``n`` (a power of 2)
-    base samples cost ``n (D + 2)`` simulations, run as a chunked ``jax.vmap``.
+    base samples cost ``n (D + 2)`` simulations, run by the batch path (:func:`evaluate_batch`).
 
     Args:
         n: base sample size (power of 2).
@@ -347,7 +327,7 @@ def sobol(
             named are held at Table 1 / hard-shoe / 0.6 m/s values.
         seed: seed of the scrambled sequence and the bootstrap.
         num_resamples, conf_level: bootstrap of the confidence intervals.
-
+        chunk, save_dt: as in :func:`evaluate_batch` (members per compiled call; None: at the solver's steps).
         max_missing: largest fraction of the ``n`` base-sample blocks that may be dropped.
 
     A draw without the feature (e.g. no distinct impact peak: light m1, heavy m2, slow v0) has no

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from ._atomic import check_writable
@@ -29,7 +30,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _use_every_core() -> None:
+    """One XLA CPU device per core, so that batches and sweeps shard over all of them; only where the
+    user set no XLA_FLAGS. Works here because importing wobblejax starts no JAX backend (the flag is
+    read when the first one starts)."""
+    if "XLA_FLAGS" not in os.environ:
+        os.environ["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={os.cpu_count() or 1}"
+
+
 def main(argv: list[str] | None = None) -> int:
+    _use_every_core()
     parser = build_parser()
     args = parser.parse_args(argv)
     import equinox as eqx
