@@ -146,6 +146,33 @@ per member on one core at rtol 1e-6: XLA's batched arithmetic is not the limit; 
    4.0 ns, which for the 12 logs of a step would save ~30 ns of the ~400 ns a member's step costs: under the
    noise here.
 
+15. **The batch integrator** (issue 11, 2026-12-16; `wobblejax/_batch.py`, the default of `simulate_batch`,
+   `sweep` and `evaluate_batch`/`sobol`): one `lax.while_loop` per device (`shard_map`, no collective in the
+   loop condition) over a struct of arrays (the state an `(8, B)` array, t and the step end `(B,)`), calling
+   the package's own Tsit5 step (`_solver.Tsit5`, on `(8, B)`), vector field and contact law, diffrax's
+   PIDController rule (I controller, its defaults, 100-ulp clip at t1) and error norm written out; the
+   features tracked in the carry (impact/minimum flags, the running active maximum with the samples around
+   it, the take-off interval) and refined once after the loop with `_metrics`' `_refine_max`,
+   `_polish_maxima` and `_metrics_one` itself on a record of the rise (touchdown plus one row per loop
+   iteration, 64 rows, a `dynamic_update_slice` at the shared iteration index; members whose rise outgrows
+   it are rerun with 4x the rows). Same metrics as the replaced path to 6e-15 (impact peak), 6e-11 (active
+   peak), 3e-9 s (active time) on note 14's 64 random members, mean steps 95.9 against 96.0. Measured in one run
+   (`python benchmarks/ab_batch.py 8192`, 8,192 touchdown velocities, 2 CPU devices, best of 3, load
+   average 3.5 at the start and 7.4 at the end: the machine was shared with three other sessions, so the
+   absolute figures are ~5-8x below the quiet ones above, and only the ratios compare): fused 4,082
+   simulations/s, the replaced vmapped diffrax path (`_sweep._chunk` at the steps, step buffer) 3,641, the
+   numba kernel 5,406: **1.12x the replaced path and 0.76x numba, so the issue's goals (3x, 1.5x) are not
+   met.** Where it goes, from ablations in one process each (8,192 members, load 4-9): the bare loop
+   (features and record removed by XLA's dead-code elimination) 15,400-16,000 simulations/s; with the
+   in-loop feature tracking but no record 7,000; with the record 4,700; with the refinement after the loop
+   4,000 (same load class). So the integrator alone is ~4x the replaced path, and the tracking (about 60
+   `where`s of `(B,)` arrays an iteration, the jvp of F at each new sample) and the post-loop refinement
+   (a `_metrics_one` on 65 rows per member, including a per-member stable sort that compacts the rejected
+   rows) cost the rest. Not done for lack of time: shrinking the tracked samples (F and dF/dt instead of
+   states, recomputing states for the few refined samples by one Tsit5 step), a record indexed per member
+   without the sort, and the vmap-over-scalar comparison the issue asks for. Compile: 100-140 s for the first
+   chunk shape under this load (the replaced path 100 s in the same run); quiet-machine figure not measured.
+
 **Against the goals**: the table above is the measurement. The numba kernel was given the same step-based peak
 extraction (its fastest form) as well as the grid form; the ratio in the first rows is against the faster one.
 Both now run at rtol 1e-6, and wobblejax needs fewer steps than the kernel (Tsit5 against Dormand-Prince, the
