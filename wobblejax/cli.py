@@ -39,7 +39,8 @@ def _use_every_core() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    _use_every_core()
+    if argv is None:  # the console script (not a call from Python, whose JAX may already be running)
+        _use_every_core()
     parser = build_parser()
     args = parser.parse_args(argv)
     import equinox as eqx
