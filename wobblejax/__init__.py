@@ -10,6 +10,9 @@ from ._fit import FitResult as FitResult  # noqa: E402
 from ._fit import ShoeFit as ShoeFit  # noqa: E402
 from ._fit import fit as fit  # noqa: E402
 from ._fit import fit_shoe as fit_shoe  # noqa: E402
+from ._forceplate import ForcePlate as ForcePlate  # noqa: E402
+from ._forceplate import example_trial as example_trial  # noqa: E402
+from ._forceplate import read_force_plate as read_force_plate  # noqa: E402
 from ._identify import BodyFit as BodyFit  # noqa: E402
 from ._identify import Profile as Profile  # noqa: E402
 from ._identify import fit_body as fit_body  # noqa: E402
@@ -39,6 +42,9 @@ from ._sensitivity import sobol as sobol  # noqa: E402
 from ._simulate import STATUS as STATUS  # noqa: E402
 from ._simulate import Run as Run  # noqa: E402
 from ._simulate import simulate as simulate  # noqa: E402
+from ._stances import Stance as Stance  # noqa: E402
+from ._stances import Stances as Stances  # noqa: E402
+from ._stances import stances as stances  # noqa: E402
 from ._sweep import BatchResult as BatchResult  # noqa: E402
 from ._sweep import SweepResult as SweepResult  # noqa: E402
 from ._sweep import simulate_batch as simulate_batch  # noqa: E402

@@ -118,6 +118,23 @@ class Body(eqx.Module):
         """Upper-body mass ratio m3/m4 (rigid/wobbling, section 2); 0.25 for Table 1."""
         return self.m3 / self.m4
 
+    @classmethod
+    def for_mass(cls, mass, **changes) -> Body:
+        """Table 1 scaled to a runner of ``mass`` kg: each of m1..m4 times ``mass / 75.07`` (Table 1's
+        proportions: 8.2%, 8.0%, 16.8%, 67.1% of the body), the springs and dampers as in Table 1
+        (Liu & Nigg 2000 give no rule to scale them). ``changes`` set fields directly, e.g. measured
+        segment masses ``Body.for_mass(69, m1=5.9)``; ``Body(m1=..., m2=..., m3=..., m4=...)`` gives all
+        four without scaling."""
+        _check("mass", _as_float("mass", mass), "kg", low=0.0, low_open=True)
+        table = cls()
+        scale = float(mass) / float(table.total_mass)
+        values = {n: float(getattr(table, n)) * (scale if n in cls.MASSES else 1.0) for n in cls.FIELDS}
+        unknown = set(changes) - set(cls.FIELDS)
+        if unknown:
+            raise ValueError(f"unknown Body field {sorted(unknown)[0]!r}")
+        values.update(changes)
+        return cls(**values)
+
     def with_ratios(self, *, r_lm=None, r_um=None) -> Body:
         """A copy with the lower (m1/m2) and/or upper (m3/m4) mass ratio set, each segment's total
         mass kept (section 2: "varied while the total mass ... remained the same")."""

@@ -1,0 +1,42 @@
+"""Options shared by the commands that read a force-plate file (stances, fit-body, identify)."""
+
+from __future__ import annotations
+
+from ._common import UserError, finite_float
+
+
+def add_reader_arguments(parser, *, threshold: bool = True) -> None:
+    """--rate, --vertical, --time, --unit, --mass, --plate (and --threshold, --release)."""
+    parser.add_argument("--rate", type=finite_float("--rate"), help="sampling rate (Hz): needed when the time "
+                        "column counts samples; checked against a time column in s or ms")  # fmt: skip
+    parser.add_argument("--vertical", metavar="NAME", help="name of the vertical force column (e.g. Fy, Fz, ground_force_vy)")
+    parser.add_argument("--time", metavar="NAME", help="name of the time column (default: the first named like time)")
+    parser.add_argument("--unit", choices=("N", "kN", "BW"), default="N", help="unit of the force column (N)")
+    parser.add_argument("--mass", type=finite_float("--mass"), help="body mass (kg): body weights, the "
+                        "body-weight check, and the body scaled from Table 1")  # fmt: skip
+    parser.add_argument("--plate", type=int, default=1, help="C3D force platform, 1-based (default 1)")
+    if threshold:
+        parser.add_argument("--threshold", type=finite_float("--threshold"), default=20.0,
+                            help="touchdown level (N, default 20)")  # fmt: skip
+        parser.add_argument("--release", type=finite_float("--release"),
+                            help="toe-off level (N, default the threshold; lower for hysteresis)")  # fmt: skip
+
+
+def read_trace(args):
+    from .._forceplate import read_force_plate
+
+    if args.mass is not None and not args.mass > 0:
+        raise UserError(f"--mass must be > 0 kg, got {args.mass:g}")
+    if args.rate is not None and not args.rate > 0:
+        raise UserError(f"--rate must be > 0 Hz, got {args.rate:g}")
+    try:
+        return read_force_plate(args.file, rate=args.rate, vertical=args.vertical, time=args.time, unit=args.unit,
+                                body_mass=args.mass, plate=args.plate)  # fmt: skip
+    except ImportError as err:
+        raise UserError(str(err)) from None
+
+
+def read_stances(args):
+    from .._stances import stances
+
+    return stances(read_trace(args), threshold=args.threshold, release=args.release, mass=args.mass)

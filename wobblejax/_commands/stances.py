@@ -1,0 +1,93 @@
+"""``wobblejax stances``: the full stances of a force-plate file, their metrics and ensemble."""
+
+from __future__ import annotations
+
+import csv
+import sys
+
+import numpy as np
+
+from .._metrics import METRIC_KEYS
+from ._common import atomic_path, print_json
+from ._forceplate_args import add_reader_arguments, read_stances
+
+NAME = "stances"
+HELP = "find the stances of a force-plate file (touchdown, toe-off, metrics, ensemble mean +- SD)"
+CSV_KEYS = ("touchdown_s", "toe_off_s", "contact_time_s") + tuple(k for k in METRIC_KEYS.values() if k != "contact_time_s")
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("file", help="force-plate file: delimited text (tab, comma, whitespace), .mot/.sto, CSV, C3D")
+    add_reader_arguments(parser)
+    parser.add_argument("--json", action="store_true", help="print {stances: [...], ensemble: {...}} as JSON")
+    parser.add_argument("--csv", metavar="PATH", help="write one row per stance")
+    parser.add_argument("--plot", metavar="PNG", help="write the stances and their ensemble (absolute, normalised)")
+
+
+def write_csv(result, path) -> None:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(("stance",) + CSV_KEYS)
+        for s in result:
+            d = s.to_dict()
+            writer.writerow([s.index + 1] + [f"{d[k]:.6g}" for k in CSV_KEYS])
+
+
+def plot_stances(result, path, title: str) -> None:
+    from .._plot import _pyplot
+
+    plt = _pyplot()
+    fig, (ax, ax_n) = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
+    for s in result:
+        ax.plot(s.t * 1e3, s.force, color="0.75", lw=0.6)
+        ax_n.plot(100 * s.t / s.contact_time, s.force, color="0.75", lw=0.6)
+    t, mean, sd, _ = result.ensemble_curves()
+    ax.fill_between(t * 1e3, mean - sd, mean + sd, color="C3", alpha=0.4, lw=0, zorder=3)
+    ax.plot(t * 1e3, mean, color="C3", lw=1.6, zorder=4, label=f"mean +- SD of {len(result)} stances")
+    imp_t, imp_f = result.metric("impact_time_s"), result.metric("impact_peak_N")
+    ax.plot(imp_t * 1e3, imp_f, ".", color="C0", ms=3, label="impact peaks")
+    frac, nmean, nsd, _ = result.normalised_curves()
+    ax_n.fill_between(100 * frac, nmean - nsd, nmean + nsd, color="C3", alpha=0.4, lw=0, zorder=3)
+    ax_n.plot(100 * frac, nmean, color="C3", lw=1.6, zorder=4)
+    ax.set_xlabel("time since touchdown (ms)")
+    ax_n.set_xlabel("stance (%)")
+    for a in (ax, ax_n):
+        a.set_ylabel("vertical GRF (N)")
+        a.grid(alpha=0.3)
+        a.set_ylim(bottom=0)
+    ax.legend(frameon=False, fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=130, format="png")
+    plt.close(fig)
+
+
+def run(args) -> int:
+    result = read_stances(args)
+    if args.csv:
+        write_csv(result, args.csv)
+    if args.plot:
+        plot_stances(result, args.plot, f"{args.file}: {len(result)} stances (threshold {result.threshold:g} N)")
+    if args.json:
+        print_json(result.to_dict())
+    else:
+        summary = result.summary()
+        print(f"{len(result)} full stances, {len(result.dropped)} cut off and dropped; threshold "
+              f"{result.threshold:g} N, release {result.release:g} N")  # fmt: skip
+        rows = [("contact time", "contact_time_s", 1e3, "ms"), ("impact peak", "impact_peak_N", 1, "N"),
+                ("impact time", "impact_time_s", 1e3, "ms"), ("active peak", "active_peak_N", 1, "N"),
+                ("active time", "active_time_s", 1e3, "ms"), ("loading rate (average)", "loading_rate_N_per_s", 1e-3, "kN/s"),
+                ("loading rate (max, 20-80%)", "max_loading_rate_N_per_s", 1e-3, "kN/s")]  # fmt: skip
+        print(f"{'':28s} {'mean':>9s} {'SD':>8s} {'min':>9s} {'max':>9s}")
+        for label, key, scale, unit in rows:
+            s = summary[key]
+            if s["n"] == 0:
+                print(f"{label:28s} n/a")
+                continue
+            sd = s["sd"] * scale if s["sd"] is not None else np.nan
+            print(f"{label:28s} {s['mean'] * scale:9.1f} {sd:8.1f} {s['min'] * scale:9.1f} {s['max'] * scale:9.1f} {unit}")
+        if np.isfinite(result.body_weight_N):
+            print(f"body weight from whole strides: {result.body_weight_N:.1f} N ({result.body_weight_N / 9.81:.1f} kg)")
+    for warning in result.warnings:
+        print(f"wobblejax stances: warning: {warning}", file=sys.stderr)
+    return 0

@@ -1,0 +1,275 @@
+"""One reader for measured vertical ground reaction forces: delimited exports, OpenSim .mot/.sto,
+the package's own CSV and C3D, all returned as a :class:`ForcePlate` (time in s, force in N).
+
+- Delimited force-plate exports (tab, comma or whitespace, detected from the header line): a time
+  column in s or ms (``time``, ``Time``, ``time_s``, ``time_ms``, ``Time (ms)`` ...), or a
+  sample-index column (1, 2, 3 ... as the Running Biomechanics Data Set's ``Time``) with the
+  sampling rate given (``rate=300``); the vertical force column chosen by name (``vertical="Fy"``),
+  in N, kN or body weights (``unit``).
+- OpenSim ``.mot``/``.sto`` files: a header block ended by a line ``endheader``, then a
+  whitespace-separated table whose first column is ``time`` (s); the vertical column chosen the same
+  way (e.g. ``ground_force_vy``; if not given, the one column whose name ends in ``_vy``).
+- The package's CSV (``time_s,force_N`` ...; :func:`wobblejax.read_grf_csv`) and C3D
+  (:func:`wobblejax.read_grf_c3d`).
+
+Strict: every problem is one ``ValueError`` line ``PATH:LINE: what is wrong`` (a missing or
+duplicated column, a cell that is not a number, NaN, a time that does not increase, a rate that does
+not match the time column, a force that is mostly negative: the wrong sign).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import re
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from ._params import GRAVITY
+
+#: Fewest samples a force-plate trace may have.
+MIN_SAMPLES = 8
+#: Relative disagreement allowed between ``rate`` and the rate of a time column.
+RATE_TOLERANCE = 0.01
+_TIME_NAMES = {"time", "t", "times", "frame", "sample", "samples"}
+_UNITS = {"N": 1.0, "kN": 1e3}
+
+
+def example_trial() -> Path:
+    """Path of the shipped example: runner 8 of the Running Biomechanics Data Set at 3.5 m/s
+    (Fukuchi, Fukuchi & Duarte 2017, PeerJ 5:e3298, doi:10.7717/peerj.3298): 69 kg, heel-toe strike,
+    treadmill, 300 Hz, tab-separated, ``Time`` = sample index, vertical force ``Fy`` (N)."""
+    return Path(str(resources.files("wobblejax") / "data" / "RBDS008runT35forces.txt"))
+
+
+#: How the example trial is read: ``read_force_plate(example_trial(), **EXAMPLE_TRIAL)``.
+EXAMPLE_TRIAL = {"rate": 300.0, "vertical": "Fy"}
+EXAMPLE_MASS = 69.0  # kg, runner 8
+
+
+@dataclasses.dataclass(frozen=True)
+class ForcePlate:
+    """A vertical GRF trace: ``time`` (s, strictly increasing), ``force`` (N, positive on the body),
+    ``rate`` (Hz), ``source`` (the file), ``column`` (the force column's name), ``lines`` (the file's
+    line number of each sample, for messages; None for C3D)."""
+
+    time: np.ndarray
+    force: np.ndarray
+    rate: float
+    source: str = "<memory>"
+    column: str = "force"
+    lines: np.ndarray | None = None
+
+    def line_of(self, index: int) -> int:
+        """The file's line number of sample ``index`` (0 if unknown)."""
+        return int(self.lines[index]) if self.lines is not None else 0
+
+
+def _fail(path, line: int, message: str):
+    raise ValueError(f"{path}:{line}: {message}")
+
+
+def _split_rule(header: str):
+    """The cell splitter of a delimited table, from its header line: tab, comma, else whitespace."""
+    if "\t" in header:
+        return lambda s: [c.strip() for c in s.rstrip("\r\n").split("\t")], "tab"
+    if "," in header:
+        return lambda s: [c.strip() for c in s.split(",")], "comma"
+    return lambda s: s.split(), "whitespace"
+
+
+def _time_unit(name: str) -> str | None:
+    """'s', 'ms', 'index' or None (not a time column), from a column name."""
+    low = name.strip().lower()
+    m = re.fullmatch(r"([a-z]+)\s*(?:[_ ]?\(?\s*(ms|s|sec|samples?)\s*\)?)?", low)
+    if not m or m.group(1) not in _TIME_NAMES:
+        return None
+    if m.group(1) in ("frame", "sample", "samples"):
+        return "index"
+    unit = m.group(2)
+    return {"ms": "ms", "s": "s", "sec": "s", "sample": "index", "samples": "index"}.get(unit or "", "auto")
+
+
+def _read_lines(path: Path) -> list[tuple[int, str]]:
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise IsADirectoryError(f"{path}: is a directory, not a force-plate file") from None
+    except UnicodeDecodeError:
+        _fail(path, 1, "not a text (UTF-8) file")
+    return [(i + 1, line) for i, line in enumerate(text.splitlines())]
+
+
+def _table(path: Path, lines, opensim: bool):
+    """Header cells, header line number, rows [(line, cells)] of a delimited or OpenSim table."""
+    if opensim:
+        ends = [k for k, (_, s) in enumerate(lines) if s.strip().lower() == "endheader"]
+        if not ends:
+            _fail(path, 1, "no 'endheader' line: an OpenSim .mot/.sto file starts with a header block ended by it")
+        lines = lines[ends[0] + 1 :]
+    body = [(n, s) for n, s in lines if s.strip() and not s.lstrip().startswith("#")]
+    if not body:
+        _fail(path, lines[-1][0] if lines else 1, "empty file: expected a header line naming the columns")
+    header_line, header_text = body[0]
+    split, _ = _split_rule(header_text) if not opensim else ((lambda s: s.split()), "whitespace")
+    header = split(header_text)
+    if all(_numeric(c) for c in header if c):
+        _fail(path, header_line, f"no header line naming the columns (got {header_text.strip()[:40]!r})")
+    for k, name in enumerate(header):
+        if not name:
+            _fail(path, header_line, f"column {k + 1} has no name")
+        if name in header[:k]:
+            _fail(path, header_line, f"column {name!r} given twice")
+    return header, header_line, [(n, split(s)) for n, s in body[1:]]
+
+
+def _numeric(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _column(path, header, header_line, rows, index: int) -> tuple[np.ndarray, np.ndarray]:
+    values, line_numbers = np.empty(len(rows)), np.empty(len(rows), int)
+    for r, (n, cells) in enumerate(rows):
+        if len(cells) != len(header):
+            _fail(path, n, f"expected {len(header)} cells, got {len(cells)}")
+        cell = cells[index]
+        try:
+            value = float(cell)
+        except ValueError:
+            _fail(path, n, f"{header[index]}: {cell!r} is not a number")
+        if not math.isfinite(value):
+            _fail(path, n, f"{header[index]}: {cell!r} is not a finite number (NaN samples cannot be used)")
+        values[r], line_numbers[r] = value, n
+    return values, line_numbers
+
+
+def read_force_plate(
+    path: str | os.PathLike,
+    *,
+    rate: float | None = None,
+    vertical: str | None = None,
+    time: str | None = None,
+    unit: str = "N",
+    body_mass: float | None = None,
+    plate: int = 1,
+) -> ForcePlate:
+    """Read a vertical GRF trace from any supported file (see the module docstring).
+
+    Args:
+        path: the file; ``.c3d`` and ``.mot``/``.sto`` by extension, the package's CSV by its header
+            (``time_s``/``time_ms`` and ``force_N``/``force_kN``/``force_BW``), else delimited.
+        rate: sampling rate (Hz). Needed with a sample-index column; checked (to 1%) against a time
+            column in s or ms.
+        vertical: name of the vertical force column (required when the table has several).
+        time: name of the time column (default: the first column named like time, frame or sample).
+        unit: ``"N"``, ``"kN"`` or ``"BW"`` (body weights: needs ``body_mass``).
+        body_mass: kg, to convert body weights.
+        plate: the C3D force platform (1-based).
+
+    Returns:
+        A :class:`ForcePlate`; time is the file's own (s), not shifted.
+    """
+    path = Path(path)
+    if rate is not None and not (math.isfinite(rate) and rate > 0):
+        raise ValueError(f"rate must be finite and > 0 Hz, got {rate!r}")
+    if body_mass is not None and not (math.isfinite(body_mass) and body_mass > 0):
+        raise ValueError(f"body mass must be finite and > 0 kg, got {body_mass!r}")
+    if unit not in ("N", "kN", "BW"):
+        raise ValueError(f"unit must be N, kN or BW, got {unit!r}")
+    suffix = path.suffix.lower()
+    if suffix == ".c3d":
+        from ._c3d import read_grf_c3d
+
+        t, f = read_grf_c3d(path, plate=plate)[:2]
+        c3d_rate = 1.0 / float(t[1] - t[0])
+        _check_rate(path, 0, rate, c3d_rate)
+        return _finish(path, t, f, c3d_rate, "Fz", None)  # the C3D carries its own unit
+    lines = _read_lines(path)
+    first = next((s for _, s in lines if s.strip() and not s.lstrip().startswith("#")), "")
+    own_csv = {"time_s", "time_ms", "force_N", "force_kN", "force_BW"}
+    if suffix not in (".mot", ".sto") and "," in first and {c.strip() for c in first.split(",")} <= own_csv:
+        from ._io import read_grf_csv
+
+        curve = read_grf_csv(path, body_mass=body_mass)
+        steps = np.diff(curve.time)
+        own = 1.0 / float(np.median(steps))
+        _check_rate(path, 0, rate, own)
+        return _finish(path, curve.time, curve.force, own, "force", None)
+    header, header_line, rows = _table(path, lines, suffix in (".mot", ".sto"))
+    if time is None:
+        i_time = next((k for k, n in enumerate(header) if _time_unit(n)), None)
+        if i_time is None:
+            _fail(path, header_line, f"no time column (columns: {', '.join(header)}); name it with time=")
+    elif time not in header:
+        _fail(path, header_line, f"no column {time!r} (columns: {', '.join(header)})")
+    else:
+        i_time = header.index(time)
+    if vertical is None:
+        candidates = [n for k, n in enumerate(header) if k != i_time]
+        if suffix in (".mot", ".sto"):
+            candidates = [n for n in candidates if n.lower().endswith("_vy")] or candidates
+        if len(candidates) != 1:
+            _fail(path, header_line, f"which column is the vertical force? give vertical= / --vertical "
+                                     f"(columns: {', '.join(header)})")  # fmt: skip
+        vertical = candidates[0]
+    if vertical not in header:
+        _fail(path, header_line, f"no column {vertical!r} (columns: {', '.join(header)})")
+    i_force = header.index(vertical)
+    if i_force == i_time:
+        _fail(path, header_line, f"{vertical!r} is the time column")
+    if len(rows) < MIN_SAMPLES:
+        _fail(path, rows[-1][0] if rows else header_line, f"only {len(rows)} data rows; at least {MIN_SAMPLES}")
+    t, line_numbers = _column(path, header, header_line, rows, i_time)
+    f, _ = _column(path, header, header_line, rows, i_force)
+    steps = np.diff(t)
+    if np.any(steps <= 0):
+        k = int(np.flatnonzero(steps <= 0)[0]) + 1
+        _fail(path, int(line_numbers[k]), f"{header[i_time]} does not increase ({t[k]!r} after {t[k - 1]!r})")
+    kind = _time_unit(header[i_time]) or "auto"
+    integer_steps = np.allclose(steps, 1.0) and np.allclose(t, np.round(t))
+    if kind == "auto" and integer_steps and (rate is not None or suffix not in (".mot", ".sto")):
+        kind = "index"
+    if kind == "index":
+        if rate is None:
+            _fail(path, header_line, f"{header[i_time]!r} counts samples (1, 2, 3 ...): give the sampling rate "
+                                     "(rate= / --rate HZ)")  # fmt: skip
+        if not np.allclose(steps, steps[0], rtol=1e-9):
+            k = int(np.flatnonzero(~np.isclose(steps, steps[0]))[0]) + 1
+            _fail(path, int(line_numbers[k]), f"{header[i_time]} skips samples ({t[k]!r} after {t[k - 1]!r})")
+        seconds, own = (t - t[0]) / (steps[0] * rate), rate
+    else:
+        seconds = t * (1e-3 if kind == "ms" else 1.0)
+        own = 1.0 / float(np.median(np.diff(seconds)))
+        _check_rate(path, header_line, rate, own, header[i_time])
+    if unit == "BW":
+        if body_mass is None:
+            _fail(path, header_line, "forces in body weights: give the body mass (body_mass= / --mass KG)")
+        f = f * body_mass * GRAVITY
+    else:
+        f = f * _UNITS[unit]
+    return _finish(path, seconds, f, own, vertical, line_numbers, header_line)
+
+
+def _check_rate(path, line, rate, own, column="time"):
+    if rate is not None and abs(own - rate) > RATE_TOLERANCE * rate:
+        _fail(path, line, f"rate {rate:g} Hz does not match the {column} column ({own:.6g} Hz)")
+
+
+def _finish(path, t, f, rate, column, line_numbers, header_line=0) -> ForcePlate:
+    t, f = np.asarray(t, float), np.asarray(f, float)
+    big = float(f[np.argmax(np.abs(f))])
+    if big < 0:
+        _fail(path, header_line, f"{column} is mostly negative (largest magnitude {big:.4g} N): the vertical "
+                                 "ground reaction force on the body must be positive; negate the column")  # fmt: skip
+    if big <= 0:
+        _fail(path, header_line, f"{column} is never positive: no stance")
+    return ForcePlate(time=t, force=f, rate=float(rate), source=str(path), column=column, lines=line_numbers)

@@ -1,0 +1,282 @@
+"""Stances of a measured vertical GRF trace: touchdown, toe-off, per-stance metrics, the ensemble.
+
+A stance starts where the force rises above ``threshold`` and ends where it falls below ``release``
+(hysteresis; default ``release = threshold``), and must last at least ``min_contact`` (shorter runs
+are noise: flight-phase spikes, a dropout at the foot of the rise). Touchdown and toe-off are the
+threshold crossings interpolated linearly between the two samples that bracket them (sub-sample),
+so the contact time is within one sample of a hand count ("force above the threshold for N
+samples"). A stance that touches either end of the file is cut off: dropped, and counted.
+
+The per-stance metrics follow the definitions of :func:`wobblejax.metrics` (``_metrics``), applied
+to samples instead of a model solution: impact peak = the first local maximum within
+``IMPACT_WINDOW`` of touchdown (of those above ``IMPACT_FLOOR`` times the stance's peak, so that
+noise on the foot of the rise is not taken for it), refined by the parabola through its three
+samples; active peak = the largest force after the first local minimum that follows it (the
+largest of the stance without an impact peak); average loading rate = impact peak / impact time;
+maximum loading rate = the largest sample-to-sample slope over the ``LOADING_BAND`` (20-80%) of the
+impact peak; contact time = toe-off - touchdown.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ._forceplate import ForcePlate
+from ._metrics import IMPACT_WINDOW, LOADING_BAND, METRIC_KEYS
+from ._params import GRAVITY
+
+DEFAULT_THRESHOLD = 20.0  # N
+DEFAULT_MIN_CONTACT = 0.1  # s: shorter runs above threshold are noise, not stances
+#: An impact peak must exceed this fraction of the stance's largest force.
+IMPACT_FLOOR = 0.3
+#: Body weight from the mean force over whole strides may differ from ``mass * g`` by this much.
+MASS_TOLERANCE = 0.2
+NORMALISED_POINTS = 101
+
+
+def _parabola_peak(t: np.ndarray, f: np.ndarray, i: int) -> tuple[float, float]:
+    """Vertex of the parabola through samples i-1, i, i+1 (uniform step); the sample at an edge."""
+    if i <= 0 or i >= len(f) - 1:
+        return float(t[i]), float(f[i])
+    a, b, c = f[i - 1], f[i], f[i + 1]
+    denom = a - 2 * b + c
+    if denom >= 0:
+        return float(t[i]), float(b)
+    s = 0.5 * (a - c) / denom
+    return float(t[i] + s * (t[i + 1] - t[i])), float(b - 0.25 * (a - c) * s)
+
+
+def curve_metrics(t: np.ndarray, f: np.ndarray, contact_time: float = math.nan) -> dict:
+    """Metrics of one measured stance (``t`` s since touchdown, ``f`` N), keyed as ``simulate --json``
+    (``impact_peak_N`` ...) plus the ``has_*`` flags; see the module docstring for the definitions."""
+    t, f = np.asarray(t, float), np.asarray(f, float)
+    n = len(f)
+    nan = math.nan
+    peak = float(f.max())
+    local_max = [i for i in range(1, n - 1) if f[i - 1] < f[i] >= f[i + 1]]
+    local_min = [i for i in range(1, n - 1) if f[i - 1] > f[i] <= f[i + 1]]
+    impact = [i for i in local_max if t[i] <= IMPACT_WINDOW and f[i] >= IMPACT_FLOOR * peak]
+    out = dict.fromkeys(METRIC_KEYS.values(), nan)
+    has_imp = bool(impact)
+    if has_imp:
+        i_imp = impact[0]
+        t_imp, f_imp = _parabola_peak(t, f, i_imp)
+        out.update(impact_peak_N=f_imp, impact_time_s=t_imp, loading_rate_N_per_s=f_imp / t_imp if t_imp > 0 else nan)
+        lo, hi = LOADING_BAND[0] * f_imp, LOADING_BAND[1] * f_imp
+        rates = [(f[k + 1] - f[k]) / (t[k + 1] - t[k]) for k in range(i_imp)
+                 if max(f[k], f[k + 1]) >= lo and min(f[k], f[k + 1]) <= hi]  # fmt: skip
+        out["max_loading_rate_N_per_s"] = max(rates) if rates else nan
+        after = [i for i in local_min if i > i_imp]
+        start = after[0] if after else n
+    else:
+        start = 0
+    has_act = start < n - 1
+    if has_act:
+        j = start + int(np.argmax(f[start:]))
+        has_act = 0 < j < n - 1  # a maximum at the end of the window is not a peak
+        if has_act:
+            t_act, f_act = _parabola_peak(t, f, j)
+            out.update(active_peak_N=f_act, active_time_s=t_act)
+    out["contact_time_s"] = float(contact_time)
+    out.update(has_impact_peak=has_imp, has_active_peak=bool(has_act), took_off=math.isfinite(contact_time))
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Stance:
+    """One stance: ``touchdown``/``toe_off`` (s, file time, interpolated), the samples ``first`` ..
+    ``last`` (indices into the trace) above the threshold, ``t`` (s since touchdown) and ``force`` (N)
+    of those samples with the bracketing sample before and after, and its ``metrics``."""
+
+    index: int
+    touchdown: float
+    toe_off: float
+    first: int
+    last: int
+    t: np.ndarray
+    force: np.ndarray
+    metrics: dict
+
+    @property
+    def contact_time(self) -> float:
+        return self.toe_off - self.touchdown
+
+    def to_dict(self) -> dict:
+        out = {key: self.metrics[key] for key in METRIC_KEYS.values()}
+        out.update(touchdown_s=self.touchdown, toe_off_s=self.toe_off, contact_time_s=self.contact_time)
+        return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Stances:
+    """The stances of a trace and their ensemble.
+
+    Attributes:
+        stances: the full stances, in order.
+        trace: the :class:`ForcePlate` they came from.
+        threshold, release: the hysteresis levels (N).
+        dropped: ``(first_index, why)`` of each stance dropped (cut off at the file's ends).
+        mass: body mass (kg) if given; ``body_weight_N`` the mean force over whole strides.
+        warnings: human-readable notes (dropped stances).
+    """
+
+    stances: list[Stance]
+    trace: ForcePlate
+    threshold: float
+    release: float
+    dropped: list[tuple[int, str]]
+    mass: float | None
+    body_weight_N: float
+    warnings: list[str]
+
+    def __len__(self) -> int:
+        return len(self.stances)
+
+    def __getitem__(self, k):
+        return self.stances[k]
+
+    def __iter__(self):
+        return iter(self.stances)
+
+    def metric(self, key: str) -> np.ndarray:
+        """One metric (``impact_peak_N`` ...) of every stance."""
+        return np.array([s.to_dict()[key] for s in self.stances], float)
+
+    def ensemble_curves(self, dt: float | None = None):
+        """``(t, mean, sd, n)``: the stances on a common time grid since touchdown (s; step ``dt``,
+        default the sampling step), mean and SD (N) over the stances still in contact, their count."""
+        dt = 1.0 / self.trace.rate if dt is None else dt
+        t_end = max(s.contact_time for s in self.stances)
+        grid = np.arange(0.0, t_end + 1e-12, dt)
+        rows = np.full((len(self.stances), grid.size), np.nan)
+        for k, s in enumerate(self.stances):
+            inside = grid <= s.contact_time
+            rows[k, inside] = np.interp(grid[inside], s.t, s.force)
+        return grid, *_mean_sd(rows)
+
+    def normalised_curves(self, points: int = NORMALISED_POINTS):
+        """``(fraction, mean, sd, n)``: the stances against fraction of stance (0 = touchdown, 1 = toe-off)."""
+        frac = np.linspace(0.0, 1.0, points)
+        rows = np.array([np.interp(frac * s.contact_time, s.t, s.force) for s in self.stances])
+        return frac, *_mean_sd(rows)
+
+    def summary(self) -> dict:
+        """Mean, SD, min and max of every metric over the stances (SI keys), and the counts."""
+        out = {"n_stances": len(self.stances), "n_dropped": len(self.dropped), "threshold_N": self.threshold,
+               "release_N": self.release, "body_weight_N": self.body_weight_N}  # fmt: skip
+        if self.mass is not None:
+            out["mass_kg"] = self.mass
+        for key in list(METRIC_KEYS.values()):
+            x = self.metric(key)
+            x = x[np.isfinite(x)]
+            out[key] = {"mean": float(x.mean()) if x.size else None, "sd": float(x.std(ddof=1)) if x.size > 1 else None,
+                        "min": float(x.min()) if x.size else None, "max": float(x.max()) if x.size else None,
+                        "n": int(x.size)}  # fmt: skip
+        return out
+
+    def to_dict(self) -> dict:
+        """``{"stances": [...], "ensemble": {...}}``: the JSON of ``wobblejax stances --json``."""
+        t, mean, sd, n = self.ensemble_curves()
+        frac, nmean, nsd, _ = self.normalised_curves()
+        ensemble = self.summary()
+        ensemble["curve"] = {"time_s": t.tolist(), "mean_N": mean.tolist(), "sd_N": sd.tolist(), "n": n.tolist()}
+        ensemble["normalised"] = {"fraction": frac.tolist(), "mean_N": nmean.tolist(), "sd_N": nsd.tolist()}
+        ensemble["dropped"] = [{"first_sample": i, "why": why} for i, why in self.dropped]
+        return {"source": self.trace.source, "stances": [s.to_dict() for s in self.stances], "ensemble": ensemble}
+
+
+def _mean_sd(rows: np.ndarray):
+    n = np.sum(np.isfinite(rows), axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.nanmean(np.where(n > 0, rows, 0.0), axis=0)
+        sd = np.sqrt(np.nansum((rows - mean) ** 2, axis=0) / np.maximum(n - 1, 1))
+    return mean, np.where(n > 1, sd, np.nan), n
+
+
+def _runs(above: np.ndarray, still: np.ndarray):
+    """(start, stop) index ranges: enter where ``above``, stay while ``still``."""
+    out, k, n = [], 0, len(above)
+    while k < n:
+        if above[k]:
+            j = k
+            while j < n and still[j]:
+                j += 1
+            out.append((k, max(j, k + 1)))
+            k = max(j, k + 1)
+        else:
+            k += 1
+    return out
+
+
+def _crossing(t0, f0, t1, f1, level) -> float:
+    return float(t0 + (level - f0) / (f1 - f0) * (t1 - t0)) if f1 != f0 else float(t0)
+
+
+def stances(
+    trace: ForcePlate,
+    *,
+    threshold: float = DEFAULT_THRESHOLD,
+    release: float | None = None,
+    min_contact: float = DEFAULT_MIN_CONTACT,
+    mass: float | None = None,
+    mass_tolerance: float | None = MASS_TOLERANCE,
+) -> Stances:
+    """Find the full stances of a force-plate trace (see the module docstring).
+
+    Args:
+        trace: a :class:`~wobblejax.ForcePlate` (from :func:`wobblejax.read_force_plate`).
+        threshold: touchdown level (N); ``release``: toe-off level (N, default ``threshold``, <= it).
+        min_contact: shortest stance (s).
+        mass: body mass (kg): enables the body-weight check.
+        mass_tolerance: with ``mass`` and at least one whole stride, ValueError when the mean force
+            over whole strides (body weight, on a treadmill) differs from ``mass * g`` by more than this
+            fraction (forces in kN read as N, the wrong column, the wrong runner); None skips it.
+
+    Raises:
+        ValueError: one line: no stance, only cut-off stances, a failed body-weight check.
+    """
+    release = threshold if release is None else release
+    if not (math.isfinite(threshold) and threshold >= 0):
+        raise ValueError(f"threshold must be finite and >= 0 N, got {threshold!r}")
+    if not (math.isfinite(release) and 0 <= release <= threshold):
+        raise ValueError(f"release must be >= 0 N and <= the threshold ({threshold:g} N), got {release!r}")
+    if mass is not None and not (math.isfinite(mass) and mass > 0):
+        raise ValueError(f"mass must be finite and > 0 kg, got {mass!r}")
+    t, f, src = trace.time, trace.force, trace.source
+    dt = 1.0 / trace.rate
+    runs = [(a, b) for a, b in _runs(f > threshold, f >= release) if (b - a) * dt > min_contact]
+    full, dropped = [], []
+    for a, b in runs:
+        if a == 0 or b == len(f):
+            where = "start" if a == 0 else "end"
+            dropped.append((a, f"cut off at the {where} of the file"))
+            continue
+        td = _crossing(t[a - 1], f[a - 1], t[a], f[a], threshold)
+        to = _crossing(t[b - 1], f[b - 1], t[b], f[b], release)
+        seg_t = np.concatenate([[0.0], t[a:b] - td, [to - td]])
+        seg_f = np.concatenate([[threshold], f[a:b], [release]])
+        full.append(Stance(len(full), td, to, a, b - 1, seg_t, seg_f, curve_metrics(seg_t, seg_f, to - td)))
+    if not full:
+        if dropped:
+            raise ValueError(f"{src}: no full stance: the only stance{'s' if len(dropped) > 1 else ''} above "
+                             f"{threshold:g} N {'are' if len(dropped) > 1 else 'is'} cut off at the file's ends")  # fmt: skip
+        hint = ": is it in kN or body weights? (--unit)" if 0 < f.max() < 50 else ""
+        raise ValueError(f"{src}: no stance: the force never stays above {threshold:g} N for {min_contact * 1e3:g} ms "
+                         f"(largest {float(f.max()):.4g} N){hint}")  # fmt: skip
+    warnings = [f"dropped the stance at sample {a + 1} ({why})" for a, why in dropped]
+    # Body weight: the mean force over whole strides (touchdown to the touchdown two stances later).
+    bw = math.nan
+    if len(full) >= 3:
+        k = (len(full) - 1) // 2 * 2
+        i0, i1 = full[0].first, full[k].first
+        bw = float(np.mean(f[i0:i1]))
+    if mass is not None and mass_tolerance is not None and math.isfinite(bw):
+        expected = mass * GRAVITY
+        if abs(bw / expected - 1) > mass_tolerance:
+            raise ValueError(f"{src}: the mean force over {k // 2} whole strides is {bw:.4g} N = {bw / GRAVITY:.4g} kg "
+                             f"of body weight, not the {mass:g} kg given (off by {100 * (bw / expected - 1):+.0f}%): "
+                             "is the force in kN or BW, the column or the mass wrong?")  # fmt: skip
+    return Stances(full, trace, float(threshold), float(release), dropped, mass, bw, warnings)
