@@ -54,7 +54,7 @@ def test_delimited_sample_index_and_seconds_agree(tmp_path, sep):
 
 def test_opensim_mot(tmp_path):
     t, f = _stance_train(2)
-    pre = "walk_grf.mot\nversion=1\nnRows=%d\nnColumns=4\ninDegrees=yes\nendheader\n" % t.size
+    pre = f"walk_grf.mot\nversion=1\nnRows={t.size}\nnColumns=4\ninDegrees=yes\nendheader\n"
     path = _write(tmp_path / "g.mot", ["time", "ground_force_vx", "ground_force_vy", "ground_force_vz"],
                   zip(t, 0 * f, f, 0 * f), pre=pre)  # fmt: skip
     trace = wj.read_force_plate(path)  # the one *_vy column is the vertical one

@@ -261,8 +261,9 @@ def stances(
         full.append(Stance(len(full), td, to, a, b - 1, seg_t, seg_f, curve_metrics(seg_t, seg_f, to - td)))
     if not full:
         if dropped:
-            raise ValueError(f"{src}: no full stance: the only stance{'s' if len(dropped) > 1 else ''} above "
-                             f"{threshold:g} N {'are' if len(dropped) > 1 else 'is'} cut off at the file's ends")  # fmt: skip
+            many = len(dropped) > 1
+            raise ValueError(f"{src}: no full stance: the only stance{'s' if many else ''} above {threshold:g} N "
+                             f"{'are' if many else 'is'} cut off at the file's ends")  # fmt: skip
         hint = ": is it in kN or body weights? (--unit)" if 0 < f.max() < 50 else ""
         raise ValueError(f"{src}: no stance: the force never stays above {threshold:g} N for {min_contact * 1e3:g} ms "
                          f"(largest {float(f.max()):.4g} N){hint}")  # fmt: skip

@@ -10,7 +10,7 @@ from ._atomic import check_writable
 from ._commands._common import UserError
 
 #: Subcommand modules under wobblejax._commands, in the order ``--help`` lists them.
-COMMANDS = ("simulate", "reproduce", "sensitivity", "sweep", "stances", "fit_body", "pendulum", "fit_shoe")
+COMMANDS = ("simulate", "reproduce", "sensitivity", "sweep", "stances", "fit_body", "identify", "pendulum", "fit_shoe")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -9,7 +9,7 @@ def add_reader_arguments(parser, *, threshold: bool = True) -> None:
     """--rate, --vertical, --time, --unit, --mass, --plate (and --threshold, --release)."""
     parser.add_argument("--rate", type=finite_float("--rate"), help="sampling rate (Hz): needed when the time "
                         "column counts samples; checked against a time column in s or ms")  # fmt: skip
-    parser.add_argument("--vertical", metavar="NAME", help="name of the vertical force column (e.g. Fy, Fz, ground_force_vy)")
+    parser.add_argument("--vertical", metavar="NAME", help="the vertical force column (e.g. Fy, Fz, ground_force_vy)")
     parser.add_argument("--time", metavar="NAME", help="name of the time column (default: the first named like time)")
     parser.add_argument("--unit", choices=("N", "kN", "BW"), default="N", help="unit of the force column (N)")
     parser.add_argument("--mass", type=finite_float("--mass"), help="body mass (kg): body weights, the "

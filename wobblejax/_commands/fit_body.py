@@ -12,7 +12,16 @@ import sys
 import numpy as np
 
 from .._identify import FITTABLE, UNITS, fit_body
-from ._common import UserError, add_model_arguments, atomic_path, finite_float, model_from_args, print_json
+from .._params import Body
+from ._common import (
+    UserError,
+    add_model_arguments,
+    atomic_path,
+    finite_float,
+    model_from_args,
+    parse_assignments,
+    print_json,
+)
 
 NAME = "fit-body"
 HELP = (
@@ -26,7 +35,8 @@ def add_arguments(parser) -> None:
     add_model_arguments(parser, t1=False)
     names = ",".join(FITTABLE)
     parser.add_argument(
-        "--free", default="k1,c1,k2,c2", help=f"comma-separated names to fit (default k1,c1,k2,c2; any of {names})"
+        "--free", help=f"comma-separated names to fit (default k1,c1,k2,c2; with --stances m1,k1,c1,k2,c2,a,c; any of "
+        f"{names})"
     )
     parser.add_argument("--fit-v0", action="store_true", help="also fit the touchdown velocity v0 (m/s)")
     parser.add_argument("--body-mass", type=finite_float("--body-mass"), help="body mass (kg), for force_BW columns")
@@ -34,6 +44,18 @@ def add_arguments(parser) -> None:
     parser.add_argument("--threshold", type=finite_float("--threshold"),
                         help="contact threshold (N): keep the first stance phase and re-time it from touchdown "
                              "(default: 20 N for C3D; CSV times are taken as time since touchdown)")  # fmt: skip
+    parser.add_argument("--stances", help="fit several stances of a force-plate file at once: 'all', a count "
+                        "(spread over the trial) or a list of 1-based indices (1,5,9); per-stance v0 and "
+                        "touchdown offset are fitted as nuisances")  # fmt: skip
+    parser.add_argument("--rate", type=finite_float("--rate"), help="sampling rate (Hz), for a sample-index column")
+    parser.add_argument("--vertical", metavar="NAME", help="vertical force column of a force-plate file (e.g. Fy)")
+    parser.add_argument("--unit", choices=("N", "kN", "BW"), default="N", help="force unit of a force-plate file")
+    parser.add_argument("--mass", type=finite_float("--mass"), help="body mass (kg): Table 1 scaled to it "
+                        "(Body.for_mass), the body-weight check, BW units")  # fmt: skip
+    parser.add_argument("--window", type=finite_float("--window"), help="with --stances: fit each stance from "
+                        "touchdown to this time (s) instead of to its active peak")  # fmt: skip
+    parser.add_argument("--screen", type=int, default=2048, help="with --stances: candidates screened in one batch "
+                        "before the fit loop polishes the best --starts (2048)")  # fmt: skip
     parser.add_argument("--starts", type=int, default=4, help="number of starts of the multi-start fit (4)")
     parser.add_argument("--json", action="store_true", help="print the fit as one JSON object")
     parser.add_argument("--plot", metavar="PNG", help="write a plot of data and fitted GRF")
@@ -84,8 +106,95 @@ def plot_fit(fit, path, title: str) -> None:
     plt.close(fig)
 
 
+def _parse_stances(text: str):
+    text = text.strip()
+    if text == "all":
+        return "all"
+    try:
+        if "," not in text:
+            return int(text)
+        return [int(k) - 1 for k in text.split(",") if k.strip()]
+    except ValueError:
+        raise UserError(f"--stances takes 'all', a count or a list of 1-based indices, got {text!r}") from None
+
+
+def run_stances(args, free) -> int:
+    from .._fit_stances import DEFAULT_FREE, fit_stances
+    from .._forceplate import read_force_plate
+    from .._stances import stances
+
+    if args.mass is not None and not args.mass > 0:
+        raise UserError(f"--mass must be > 0 kg, got {args.mass:g}")
+    which = _parse_stances(args.stances or "all")
+    trace = read_force_plate(args.file, rate=args.rate, vertical=args.vertical, unit=args.unit, body_mass=args.mass,
+                             plate=args.plate)  # fmt: skip
+    found = stances(trace, threshold=20.0 if args.threshold is None else args.threshold, mass=args.mass)
+    _, shoe = model_from_args(args)
+    changes = {k: v for k, v in parse_assignments(args.set).items() if k in Body.FIELDS}
+    mass = args.mass if args.mass is not None else found.body_weight_N / 9.81
+    body = Body.for_mass(mass, **changes)
+    fit = fit_stances(found, body=body, shoe=shoe, mass=mass, free=free or DEFAULT_FREE, which=which,
+                      window="active" if args.window is None else args.window, screen=max(args.screen, 0),
+                      starts=args.starts)  # fmt: skip
+    if args.plot:
+        plot_stance_fit(fit, args.plot, f"fit-body {args.file}: {len(fit.stances_used)} stances")
+    if args.json:
+        print_json(fit.to_dict())
+    else:
+        print(f"{'parameter':10s} {'value':>12s} {'95% interval':>27s}  unit   (Table 1 scaled)")
+        for n in fit.names:
+            lo, hi = fit.ci95[n]
+            interval = f"[{lo:.5g}, {hi:.5g}]" if math.isfinite(lo) and math.isfinite(hi) else "not identifiable"
+            ref = getattr(body, n, None) if n in Body.FIELDS else getattr(shoe, n, None)
+            print(f"{n:10s} {fit.values[n]:12.5g} {interval:>27s}  {UNITS[n]:6s} {float(ref):.5g}")
+        print(f"{len(fit.stances_used)} stances; R^2 {fit.r2:.4f} (per stance {fit.r2_per_stance.min():.4f} to "
+              f"{fit.r2_per_stance.max():.4f}); RMSE {fit.rmse_N:.1f} N = {fit.rmse_BW:.3f} BW; "
+              f"{fit.result.iterations} iterations, {fit.result.reason}")  # fmt: skip
+        imp = fit.impact
+        if imp["model_peak_N"] is None:
+            print(f"impact peak: measured {imp['measured_peak_N']:.0f} N at {imp['measured_time_s'] * 1e3:.1f} ms; "
+                  "the fitted model has none")  # fmt: skip
+        else:
+            print(f"impact peak: measured {imp['measured_peak_N']:.0f} N at {imp['measured_time_s'] * 1e3:.1f} ms, "
+                  f"model {imp['model_peak_N']:.0f} N ({100 * imp['peak_error_rel']:+.1f}%) at "
+                  f"{imp['model_time_s'] * 1e3:.1f} ms ({imp['time_error_s'] * 1e3:+.1f} ms)")  # fmt: skip
+        for note in fit.notes:
+            print(f"note: {note}")
+    for n in fit.poorly_determined:
+        lo, hi = fit.ci95[n]
+        print(f"wobblejax fit-body: warning: {n}: not pinned down by the data (95% interval {lo:.4g} to {hi:.4g})",
+              file=sys.stderr)  # fmt: skip
+    return 0 if fit.result.converged else 1
+
+
+def plot_stance_fit(fit, path, title: str) -> None:
+    from .._plot import _pyplot
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.4), layout="constrained")
+    for k, (t, f, m) in enumerate(zip(fit.ts, fit.grf, fit.model)):
+        ax.plot(t * 1e3, f, ".", ms=2.5, color="0.5", label="measured" if k == 0 else None)
+        ax.plot(t * 1e3, m, "-", color="C3", lw=0.9, alpha=0.8, label="fitted model" if k == 0 else None)
+    ax.set_xlabel("time since threshold touchdown (ms)")
+    ax.set_ylabel("vertical GRF (N)")
+    ax.set_title(f"{title}\nR^2 {fit.r2:.3f}, RMSE {fit.rmse_N:.0f} N ({fit.rmse_BW:.3f} BW)", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(frameon=False, fontsize=8)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=130, format="png")
+    plt.close(fig)
+
+
 def run(args) -> int:
-    free = tuple(n.strip() for n in args.free.split(",") if n.strip())
+    free = tuple(n.strip() for n in (args.free or "").split(",") if n.strip())
+    if args.free is not None and not free:
+        raise UserError("--free needs at least one parameter name")
+    if args.stances is not None or args.rate is not None or args.vertical is not None:
+        unknown = [n for n in free if n not in FITTABLE or n == "v0"]
+        if unknown:
+            raise UserError(f"--free: unknown parameter {unknown[0]!r} (per-stance v0 is always fitted)")
+        return run_stances(args, free)
+    free = free or ("k1", "c1", "k2", "c2")
     if not free:
         raise UserError("--free needs at least one parameter name")
     unknown = [n for n in free if n not in FITTABLE]

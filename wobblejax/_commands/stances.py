@@ -13,7 +13,9 @@ from ._forceplate_args import add_reader_arguments, read_stances
 
 NAME = "stances"
 HELP = "find the stances of a force-plate file (touchdown, toe-off, metrics, ensemble mean +- SD)"
-CSV_KEYS = ("touchdown_s", "toe_off_s", "contact_time_s") + tuple(k for k in METRIC_KEYS.values() if k != "contact_time_s")
+CSV_KEYS = ("touchdown_s", "toe_off_s", "contact_time_s") + tuple(
+    k for k in METRIC_KEYS.values() if k != "contact_time_s"
+)
 
 
 def add_arguments(parser) -> None:
@@ -76,7 +78,8 @@ def run(args) -> int:
               f"{result.threshold:g} N, release {result.release:g} N")  # fmt: skip
         rows = [("contact time", "contact_time_s", 1e3, "ms"), ("impact peak", "impact_peak_N", 1, "N"),
                 ("impact time", "impact_time_s", 1e3, "ms"), ("active peak", "active_peak_N", 1, "N"),
-                ("active time", "active_time_s", 1e3, "ms"), ("loading rate (average)", "loading_rate_N_per_s", 1e-3, "kN/s"),
+                ("active time", "active_time_s", 1e3, "ms"),
+                ("loading rate (average)", "loading_rate_N_per_s", 1e-3, "kN/s"),
                 ("loading rate (max, 20-80%)", "max_loading_rate_N_per_s", 1e-3, "kN/s")]  # fmt: skip
         print(f"{'':28s} {'mean':>9s} {'SD':>8s} {'min':>9s} {'max':>9s}")
         for label, key, scale, unit in rows:
@@ -85,9 +88,11 @@ def run(args) -> int:
                 print(f"{label:28s} n/a")
                 continue
             sd = s["sd"] * scale if s["sd"] is not None else np.nan
-            print(f"{label:28s} {s['mean'] * scale:9.1f} {sd:8.1f} {s['min'] * scale:9.1f} {s['max'] * scale:9.1f} {unit}")
+            lo, hi = s["min"] * scale, s["max"] * scale
+            print(f"{label:28s} {s['mean'] * scale:9.1f} {sd:8.1f} {lo:9.1f} {hi:9.1f} {unit}")
         if np.isfinite(result.body_weight_N):
-            print(f"body weight from whole strides: {result.body_weight_N:.1f} N ({result.body_weight_N / 9.81:.1f} kg)")
+            bw = result.body_weight_N
+            print(f"body weight from whole strides: {bw:.1f} N ({bw / 9.81:.1f} kg)")
     for warning in result.warnings:
         print(f"wobblejax stances: warning: {warning}", file=sys.stderr)
     return 0

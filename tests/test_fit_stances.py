@@ -1,0 +1,78 @@
+"""The multi-stance body fit: recovery from a synthetic trace made by the scipy reference, and the CLI.
+
+The trace is built from tests/reference.py (apart from the package): each stance is the reference
+GRF of a known runner from its own touchdown velocity, started between samples (a sub-sample
+touchdown the fit must find as the nuisance ``dt_k``), sampled at 1 kHz, then ramped down to zero
+so that the stance finder sees a toe-off. The fit window (60 ms) lies before the ramp.
+"""
+
+
+import numpy as np
+import pytest
+import reference as ref
+
+import wobblejax as wj
+from wobblejax._fit_stances import fit_stances
+from wobblejax.cli import main
+
+RATE = 1000.0
+RUNNER = dict(ref.TABLE1, k1=7.5e3, c1=260.0)
+V0S = (0.9, 1.1)
+ONSETS = (0.0503, 0.4507)  # s: first contact of each stance, between samples
+
+
+def _trace():
+    t = np.arange(0.0, 0.8, 1.0 / RATE)
+    f = np.zeros_like(t)
+    for v0, onset in zip(V0S, ONSETS):
+        ts, grf, _, dense, body, shoe, area = ref.solve(body=RUNNER, shoe=ref.HARD, v0=v0, t1=0.15, dt=1e-5)
+        tau = t - onset
+        inside = (tau >= 0) & (tau <= 0.15)
+        f[inside] = np.interp(tau[inside], ts, grf)
+        ramp = (tau > 0.15) & (tau < 0.18)
+        f[ramp] = grf[-1] * (0.18 - tau[ramp]) / 0.03
+    return wj.ForcePlate(t, f, RATE)
+
+
+@pytest.mark.slow
+def test_recovers_a_known_runner_and_the_touchdown_offsets():
+    found = wj.stances(_trace())
+    assert len(found) == 2
+    fit = fit_stances(found, body=wj.Body(), free=("k1", "c1"), window=0.06, screen=0, v0=1.0)
+    assert fit.result.converged
+    assert fit.values["k1"] == pytest.approx(7.5e3, rel=1e-2)
+    assert fit.values["c1"] == pytest.approx(260.0, rel=1e-2)
+    np.testing.assert_allclose(fit.v0, V0S, rtol=1e-2)
+    # the offset: first contact (known) to the touchdown the stance finder interpolated
+    np.testing.assert_allclose(fit.dt, [s.touchdown - onset for s, onset in zip(found, ONSETS)], atol=5e-5)
+    assert fit.r2 > 0.999 and np.all(fit.r2_per_stance > 0.999)
+    d = fit.to_dict()
+    assert d["stances_used"] == [1, 2] and len(d["nuisance"]["v0_m_s"]) == 2
+    assert any("toe-off is outside the fit" in n for n in d["notes"])
+
+
+def test_cli_fit_body_stances_bad_input(tmp_path, capsys):
+    path = str(wj.example_trial())
+    plot = tmp_path / "f.png"
+    assert main(["fit-body", path, "--rate", "300", "--vertical", "Fy", "--stances", "x", "--plot", str(plot)]) == 2
+    assert "--stances takes" in capsys.readouterr().err and not plot.exists()
+    assert main(["fit-body", path, "--rate", "300", "--vertical", "Fy", "--stances", "200"]) == 2
+    assert "count must be 1 to 81" in capsys.readouterr().err
+    assert main(["fit-body", path, "--rate", "300", "--vertical", "Fy", "--free", "v0"]) == 2
+    assert main(["fit-body", path, "--rate", "300", "--vertical", "Fy", "--mass", "20", "--stances", "2"]) == 2
+    assert "whole strides" in capsys.readouterr().err
+
+
+def test_cli_identify_bad_input_writes_nothing(tmp_path, capsys):
+    path = str(wj.example_trial())
+    out = tmp_path / "report"
+    assert main(["identify", path, "--rate", "300", "--out", str(out)]) == 2  # which column is vertical?
+    assert "--vertical" in capsys.readouterr().err and not out.exists()
+    nan_file = tmp_path / "nan.txt"
+    lines = wj.example_trial().read_text().splitlines()
+    lines[100] = lines[100].replace(lines[100].split("\t")[2], "NaN", 1)
+    nan_file.write_text("\n".join(lines) + "\n")
+    assert main(["identify", str(nan_file), "--rate", "300", "--vertical", "Fy", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "nan.txt:101: Fy: 'NaN' is not a finite number" in err and not out.exists()
+    assert not list(tmp_path.glob(".report.*"))

@@ -1,0 +1,331 @@
+"""Fit one runner to several measured stances at once: shared body and shoe, per-stance nuisances.
+
+Every stance k is modelled by :func:`wobblejax.simulate` from touchdown (section 2) with the shared
+Body and Shoe fields and its own touchdown velocity ``v0_k`` (m/s) and touchdown offset ``dt_k``
+(s): the model's t = 0 is first contact, which precedes the measured threshold crossing by ``dt_k``
+(at 300 Hz up to a few ms), so the residual of sample j is ``GRF_model(t_j + dt_k) - F_j``.
+
+The window: by default each stance's touchdown to its measured active peak. The passive model
+cannot take off (no push-off: section 2), so the fall to toe-off lies outside every fit, and the
+result says so. ``window=0.1`` fits the first 100 ms of each stance instead.
+
+Starts (a parallel multistart): ``screen`` candidate parameter sets, log-uniform about the start,
+are simulated in one batch by :func:`wobblejax.simulate_batch`; the ``starts`` whose GRF metrics
+(impact peak and time, active peak and time) lie closest to the stances' means are polished by the
+fit loop :func:`wobblejax._fit.fit`, and the best of them is the result.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _fit
+from ._identify import FITTABLE, UNITS, _base_values, check_structure
+from ._metrics import METRIC_KEYS
+from ._params import GRAVITY, Body, Shoe
+from ._simulate import simulate
+
+DEFAULT_FREE = ("m1", "k1", "c1", "k2", "c2", "a", "c")
+SAVE_DT = 2.5e-4  # s: the model's grid, linearly interpolated to the samples
+DT_RANGE = (-0.004, 0.012)  # s: first contact to the threshold crossing (< 0 where the linear
+# interpolation between a sample before contact and one far above the threshold lands before contact)
+V0_RANGE = (0.05, 4.0)  # m/s
+OUTSIDE_NOTE = ("the fall from the active peak to toe-off is outside the fit: the passive model has no "
+                "push-off and cannot take off (section 2)")  # fmt: skip
+
+
+@dataclasses.dataclass(frozen=True)
+class _Grid:
+    t1: float
+    save_dt: float
+    n_stances: int
+
+
+def _model(params, data):
+    body = Body(**{n: params[n] for n in Body.FIELDS})
+    shoe = Shoe(**{n: params[n] for n in Shoe.FIELDS})
+    grid = data["grid"]
+    v0 = jnp.stack([params[f"v0_{k + 1}"] for k in range(grid.n_stances)])
+    dt = jnp.stack([params[f"dt_{k + 1}"] for k in range(grid.n_stances)])
+
+    def one(v0k, dtk, ts):
+        run = simulate(body, shoe, v0=v0k, area=params["area"], t1=grid.t1, save_dt=grid.save_dt, throw=False,
+                       adjoint=diffrax.ForwardMode())  # fmt: skip
+        return jnp.interp(ts + dtk, run.ts, run.grf)
+
+    return jax.vmap(one)(v0, dt, data["ts"])
+
+
+def _residuals(params, data):
+    """Weighted GRF residuals (N) of every stance, flattened (K * N,); padding weighs 0."""
+    return jnp.ravel(data["weight"] * (_model(params, data) - data["grf"]))
+
+
+@dataclasses.dataclass(frozen=True)
+class StanceFit:
+    """A multi-stance body fit.
+
+    Attributes:
+        values: the fitted shared parameters (SI); ``v0`` and ``dt`` per stance (m/s, s).
+        result: the :class:`wobblejax._fit.FitResult` (intervals, correlations, Fisher ...).
+        body, shoe, area: the fitted model.
+        stances_used: indices (0-based) of the stances fitted.
+        ts, grf, model: per stance, the fitted samples (s since threshold touchdown, N) and the model.
+        r2, r2_per_stance, rmse_N, rmse_BW: goodness of fit over the window (pooled and per stance).
+        impact: measured vs model impact peak (N) and time (ms since first contact), means over stances.
+        screened, screen_best: candidates screened by the batch and the metric distance of the best.
+        notes: what lies outside the fit, structural notes.
+    """
+
+    values: dict[str, float]
+    v0: np.ndarray
+    dt: np.ndarray
+    result: _fit.FitResult
+    body: Body
+    shoe: Shoe
+    area: float
+    stances_used: list[int]
+    ts: list[np.ndarray]
+    grf: list[np.ndarray]
+    model: list[np.ndarray]
+    r2: float
+    r2_per_stance: np.ndarray
+    rmse_N: float
+    rmse_BW: float
+    impact: dict
+    screened: int
+    notes: list[str]
+    poorly_determined: list[str]
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.values)
+
+    @property
+    def ci95(self) -> dict[str, tuple[float, float]]:
+        return {n: self.result.ci95[n] for n in self.values}
+
+    def to_dict(self) -> dict:
+        r = self.result
+        return {
+            **self.values,
+            "ci95": {n: list(r.ci95[n]) for n in self.values},
+            "units": {n: UNITS[n] for n in self.values},
+            "r2": self.r2,
+            "r2_per_stance": self.r2_per_stance.tolist(),
+            "rmse_N": self.rmse_N,
+            "rmse_BW": self.rmse_BW,
+            "impact": self.impact,
+            "stances_used": [k + 1 for k in self.stances_used],
+            "nuisance": {"v0_m_s": self.v0.tolist(), "touchdown_offset_s": self.dt.tolist()},
+            "poorly_determined": list(self.poorly_determined),
+            "converged": r.converged,
+            "reason": r.reason,
+            "iterations": r.iterations,
+            "n_obs": r.n_obs,
+            "screened": self.screened,
+            "wall_time_s": r.wall_time_s,
+            "fixed": {k: v for k, v in r.fixed.items()},
+            "notes": list(self.notes),
+        }
+
+
+def _windows(stances, picks, window):
+    ts, fs = [], []
+    for k in picks:
+        s = stances[k]
+        t, f = s.t[1:-1], s.force[1:-1]  # the samples (not the interpolated crossings)
+        if window is None or window == "active":
+            end = s.metrics["active_time_s"]
+            if not math.isfinite(end):
+                raise ValueError(f"stance {k + 1} has no active peak: give a window in s")
+        else:
+            end = float(window)
+        keep = t <= end + 1e-9
+        if keep.sum() < 4:
+            raise ValueError(f"stance {k + 1} has only {int(keep.sum())} samples in the window")
+        ts.append(t[keep])
+        fs.append(f[keep])
+    return ts, fs
+
+
+def _pick(stances, which) -> list[int]:
+    n = len(stances)
+    if which is None or which == "all":
+        return list(range(n))
+    if isinstance(which, int):
+        if not 1 <= which <= n:
+            raise ValueError(f"stances: a count must be 1 to {n}, got {which}")
+        return list(np.unique(np.round(np.linspace(0, n - 1, which)).astype(int)))
+    picks = [int(k) for k in which]
+    bad = [k for k in picks if not 0 <= k < n]
+    if bad:
+        raise ValueError(f"stance index {bad[0]} out of range (0 to {n - 1})")
+    return list(dict.fromkeys(picks))
+
+
+def _screen(base, free, targets, n, seed, spread, v0_guess):
+    """Draw n candidates (log-uniform, factor exp(+-spread) about base) and a v0 each; simulate them in
+    one batch; return them sorted by the relative metric distance to ``targets``."""
+    from ._sweep import simulate_batch
+
+    rng = np.random.default_rng(seed)
+    cand = {name: base[name] * np.exp(rng.uniform(-spread, spread, n)) for name in free}
+    for name in ("b", "d", "e"):
+        if name in cand:
+            cand[name] = np.clip(cand[name], 0.2, 3.5)
+    v0 = v0_guess * np.exp(rng.uniform(-0.7, 0.7, n))
+    values = {k: np.full(n, v) for k, v in base.items()}
+    values.update(cand)
+    bodies = Body(**{f: values[f] for f in Body.FIELDS})
+    shoes = Shoe(**{f: values[f] for f in Shoe.FIELDS})
+    batch = simulate_batch(bodies, shoes, v0, t1=max(0.25, targets["active_time_s"] * 1.6), area=base["area"],
+                           progress=False)  # fmt: skip
+    by_key = {key: np.asarray(getattr(batch.metrics, name)) for name, key in METRIC_KEYS.items()}
+    dist = np.zeros(n)
+    for key, scale in (("impact_peak_N", targets["impact_peak_N"]), ("active_peak_N", targets["active_peak_N"]),
+                       ("impact_time_s", 0.01), ("active_time_s", 0.02)):  # fmt: skip
+        d = (by_key[key] - targets[key]) / scale
+        dist += np.where(np.isfinite(d), d**2, 1e6)
+    order = np.argsort(dist)
+    return [({name: float(cand[name][i]) for name in free}, float(v0[i]), float(dist[i])) for i in order]
+
+
+def fit_stances(
+    stances,
+    *,
+    body: Body | None = None,
+    shoe: Shoe | None = None,
+    mass: float | None = None,
+    free: Sequence[str] = DEFAULT_FREE,
+    which="all",
+    window="active",
+    area: float = 2.0,
+    v0: float = 1.0,
+    screen: int = 2048,
+    starts: int = 3,
+    spread: float = 1.2,
+    seed: int = 0,
+    max_iter: int = 60,
+    max_factor: float = 2.0,
+) -> StanceFit:
+    """Fit shared Body/Shoe fields to several stances (see the module docstring).
+
+    Args:
+        stances: a :class:`wobblejax.Stances` (from :func:`wobblejax.stances`).
+        body: the fixed values of the Body (default: Table 1 scaled to ``mass``, else to the stances'
+            mass, else Table 1); ``shoe``: Table 2's hard shoe by default.
+        mass: body mass (kg) for the scaling and the BW units (default: the stances' mass, else
+            body weight from whole strides).
+        free: shared names to fit (Body fields, a-e, area).
+        which: ``"all"``, a count (spread evenly over the trial) or a list of 0-based indices.
+        window: ``"active"`` (each stance's touchdown to its active peak) or an end time (s).
+        v0: the touchdown velocity the screen is centred on (m/s).
+        screen: candidates simulated in one batch (0: no screen, start from ``body``/``shoe``).
+        starts: how many of the best candidates the fit loop polishes.
+        spread: the screen's range, a factor ``exp(+-spread)`` about the start of each free name.
+        max_iter, max_factor: the fit loop's iteration limit; the interval factor above which a
+            parameter is reported as poorly determined.
+    """
+    free = tuple(dict.fromkeys(free))
+    unknown = [n for n in free if n not in FITTABLE or n == "v0"]
+    if unknown:
+        raise ValueError(f"unknown free parameter {unknown[0]!r} (fittable: {', '.join(FITTABLE[:-2])}, area)")
+    notes = [OUTSIDE_NOTE] + check_structure(free)
+    if mass is None:
+        mass = stances.mass if stances.mass is not None else stances.body_weight_N / GRAVITY
+        if not math.isfinite(mass) and body is not None:
+            mass = float(body.total_mass)
+    if not (mass and math.isfinite(mass) and mass > 0):
+        raise ValueError("give the body mass (kg)")
+    body = Body.for_mass(mass) if body is None else body
+    shoe = Shoe.hard() if shoe is None else shoe
+    picks = _pick(stances, which)
+    ts, fs = _windows(stances, picks, window)
+    n_k, n_max = len(picks), max(len(t) for t in ts)
+    T = np.zeros((n_k, n_max))
+    F = np.zeros((n_k, n_max))
+    W = np.zeros((n_k, n_max))
+    for k, (t, f) in enumerate(zip(ts, fs)):
+        T[k, : len(t)], F[k, : len(t)], W[k, : len(t)] = t, f, 1.0
+        T[k, len(t) :] = t[-1]
+    t1 = float(np.ceil((T.max() + DT_RANGE[1]) / SAVE_DT + 2) * SAVE_DT)
+    data = {"ts": jnp.asarray(T), "grf": jnp.asarray(F), "weight": jnp.asarray(W),
+            "grid": _Grid(t1=t1, save_dt=SAVE_DT, n_stances=n_k)}  # fmt: skip
+    base = _base_values(body, shoe, v0, area)
+    targets = {key: float(np.nanmean(stances.metric(key)[picks])) for key in
+               ("impact_peak_N", "impact_time_s", "active_peak_N", "active_time_s")}  # fmt: skip
+    targets["impact_time_s"] += 0.002  # model time starts at first contact, before the threshold
+    targets["active_time_s"] += 0.002
+    start_sets = [({n: base[n] for n in free}, v0, math.nan)]
+    if screen:
+        start_sets = _screen(base, free, targets, int(screen), seed, spread, v0)[: max(int(starts), 1)]
+    transforms = {n: {"b": "interval:0:4", "d": "interval:0:4", "e": "interval:0:4"}.get(n, "log") for n in free}
+    for k in range(n_k):
+        transforms[f"v0_{k + 1}"] = f"interval:{V0_RANGE[0]}:{V0_RANGE[1]}"
+        transforms[f"dt_{k + 1}"] = f"interval:{DT_RANGE[0]}:{DT_RANGE[1]}"
+    inits = []
+    for values, v0k, _ in start_sets:
+        init = dict(values)
+        init.update({f"v0_{k + 1}": v0k for k in range(n_k)})
+        init.update({f"dt_{k + 1}": 0.002 for k in range(n_k)})
+        inits.append(init)
+    fixed = {n: v for n, v in base.items() if n not in free and n != "v0"}
+    result = _fit.fit(_residuals, inits[0], data, transforms=transforms, fixed=fixed, starts=inits, seed=seed,
+                      max_iter=max_iter, n_obs=int(W.sum()))  # fmt: skip
+    values = dict(base)
+    values.update({n: result.values[n] for n in free})
+    fitted_body = Body(**{n: values[n] for n in Body.FIELDS})
+    fitted_shoe = Shoe(**{n: values[n] for n in Shoe.FIELDS})
+    v0s = np.array([result.values[f"v0_{k + 1}"] for k in range(n_k)])
+    dts = np.array([result.values[f"dt_{k + 1}"] for k in range(n_k)])
+    model_all = np.asarray(_model({**{n: jnp.asarray(v) for n, v in {**fixed, **result.values}.items()}}, data))
+    model = [model_all[k, : len(t)] for k, t in enumerate(ts)]
+    pooled_f, pooled_m = np.concatenate(fs), np.concatenate(model)
+    ss_res = float(np.sum((pooled_m - pooled_f) ** 2))
+    r2 = 1 - ss_res / float(np.sum((pooled_f - pooled_f.mean()) ** 2))
+    r2_k = np.array([1 - np.sum((m - f) ** 2) / np.sum((f - f.mean()) ** 2) for m, f in zip(model, fs)])
+    rmse = math.sqrt(ss_res / pooled_f.size)
+    impact = _impact_errors(stances, picks, fitted_body, fitted_shoe, area, v0s, dts)
+    poorly = []
+    for n in free:
+        lo, hi = result.ci95[n]
+        if not result.identifiable[n] or not (lo > 0 and hi / lo <= max_factor):
+            poorly.append(n)
+    return StanceFit(
+        values={n: result.values[n] for n in free}, v0=v0s, dt=dts, result=result, body=fitted_body,
+        shoe=fitted_shoe, area=area, stances_used=picks, ts=ts, grf=fs, model=model, r2=r2, r2_per_stance=r2_k,
+        rmse_N=rmse, rmse_BW=rmse / (mass * GRAVITY), impact=impact, screened=int(screen), notes=notes,
+        poorly_determined=poorly,
+    )  # fmt: skip
+
+
+def _impact_errors(stances, picks, body, shoe, area, v0s, dts) -> dict:
+    """Measured vs model impact peak (N) and time (s since first contact), means over the stances."""
+    from ._metrics import metrics
+
+    measured_f = stances.metric("impact_peak_N")[picks]
+    measured_t = stances.metric("impact_time_s")[picks] + dts
+    model_f, model_t = [], []
+    for v0k in v0s:
+        m = metrics(simulate(body, shoe, v0=float(v0k), area=area, t1=0.25))
+        model_f.append(float(m.impact_peak))
+        model_t.append(float(m.impact_time))
+    mf, mt = float(np.nanmean(measured_f)), float(np.nanmean(measured_t))
+    ff, ft = np.asarray(model_f), np.asarray(model_t)
+    has = np.isfinite(ff)
+    return {
+        "measured_peak_N": mf, "measured_time_s": mt,
+        "model_peak_N": float(np.mean(ff[has])) if has.any() else None,
+        "model_time_s": float(np.mean(ft[has])) if has.any() else None,
+        "model_has_impact_peak": int(has.sum()),
+        "peak_error_rel": float(np.mean(ff[has]) / mf - 1) if has.any() else None,
+        "time_error_s": float(np.mean(ft[has]) - mt) if has.any() else None,
+    }  # fmt: skip

@@ -1,0 +1,177 @@
+"""``wobblejax identify``: a runner identified from a force-plate file, as report.md and figures.
+
+Reads the file (:func:`wobblejax.read_force_plate`), finds the stances (:func:`wobblejax.stances`),
+fits the body to them (:func:`wobblejax._fit_stances.fit_stances`) and writes, atomically (a failed
+run leaves no half report): the stances and their ensemble, Table 1 scaled to the runner against
+the fitted model over the ensemble, the parameters with 95% intervals and identifiability, and what
+the model cannot follow. Every sentence that states a result is computed from the numbers.
+"""
+
+from __future__ import annotations
+
+import datetime
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ._atomic import default_mode
+from ._identify import UNITS
+from ._params import GRAVITY, Body
+from ._reproduce import check_output_dir
+from ._simulate import simulate
+
+R2_GOAL, PEAK_GOAL, TIME_GOAL = 0.95, 0.05, 0.003  # the issue's goals: R^2, impact peak (rel), time (s)
+
+
+def _model_curve(body, shoe, area, v0, dt, t):
+    run = simulate(body, shoe, v0=float(v0), area=area, t1=float(np.ceil((t[-1] + dt + 0.01) * 1e3) / 1e3))
+    return np.interp(t + dt, np.asarray(run.ts), np.asarray(run.grf))
+
+
+def _figures(found, fit, table_body, shoe, out: Path) -> dict:
+    from ._commands.fit_body import plot_stance_fit
+    from ._commands.stances import plot_stances
+    from ._plot import _pyplot
+
+    files = {"stances": "stances.png", "fit": "fit.png", "ensemble": "ensemble.png"}
+    plot_stances(found, out / files["stances"], f"{len(found)} stances (threshold {found.threshold:g} N)")
+    plot_stance_fit(fit, out / files["fit"], f"{len(fit.stances_used)} stances fitted")
+    plt = _pyplot()
+    t, mean, sd, _ = found.ensemble_curves()
+    end = float(np.nanmean(found.metric("active_time_s")))
+    keep = t <= end
+    t, mean, sd = t[keep], mean[keep], sd[keep]
+    v0, dt = float(np.mean(fit.v0)), float(np.mean(fit.dt))
+    fitted = _model_curve(fit.body, fit.shoe, fit.area, v0, dt, t)
+    table = _model_curve(table_body, shoe, fit.area, v0, dt, t)
+    fig, ax = plt.subplots(figsize=(7, 4.4), layout="constrained")
+    ax.fill_between(t * 1e3, mean - sd, mean + sd, color="0.8", lw=0, label="measured mean +- SD")
+    ax.plot(t * 1e3, mean, color="k", lw=1.4, label="measured mean")
+    ax.plot(t * 1e3, table, color="C0", lw=1.4, ls="--", label="Table 1 scaled to the runner")
+    ax.plot(t * 1e3, fitted, color="C3", lw=1.6, label="fitted model")
+    ax.set_xlabel("time since threshold touchdown (ms)")
+    ax.set_ylabel("vertical GRF (N)")
+    ax.set_title(f"touchdown to the active peak; mean v0 {v0:.2f} m/s, offset {dt * 1e3:.1f} ms", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(frameon=False, fontsize=8)
+    fig.savefig(out / files["ensemble"], dpi=130)
+    plt.close(fig)
+    r2 = lambda m: 1 - float(np.sum((m - mean) ** 2) / np.sum((mean - mean.mean()) ** 2))  # noqa: E731
+    return {"files": files, "r2_ensemble": r2(fitted), "r2_table": r2(table)}
+
+
+def _verdict(fit, ens) -> list[str]:
+    imp = fit.impact
+    lines = []
+    meets = fit.r2 >= R2_GOAL and float(fit.r2_per_stance.min()) >= R2_GOAL
+    lines.append(f"- R^2 over touchdown to the active peak: {fit.r2:.3f} pooled, {ens['r2_ensemble']:.3f} on the "
+                 f"ensemble mean, {fit.r2_per_stance.min():.3f} to {fit.r2_per_stance.max():.3f} per stance: "
+                 f"{'meets' if meets else 'misses'} the goal of {R2_GOAL} on every stance.")  # fmt: skip
+    if imp["model_peak_N"] is None:
+        lines.append(f"- The measured impact peak ({imp['measured_peak_N']:.0f} N at "
+                     f"{imp['measured_time_s'] * 1e3:.1f} ms after first contact) has no counterpart: the fitted "
+                     "model rises to the active peak without a distinct impact peak, so it follows the mean "
+                     "rise but not the impact transient.")  # fmt: skip
+    else:
+        ok = abs(imp["peak_error_rel"]) <= PEAK_GOAL and abs(imp["time_error_s"]) <= TIME_GOAL
+        lines.append(f"- Impact peak: model {imp['model_peak_N']:.0f} N at {imp['model_time_s'] * 1e3:.1f} ms against "
+                     f"{imp['measured_peak_N']:.0f} N at {imp['measured_time_s'] * 1e3:.1f} ms measured "
+                     f"({100 * imp['peak_error_rel']:+.1f}%, {imp['time_error_s'] * 1e3:+.1f} ms): "
+                     f"{'within' if ok else 'outside'} the goal of 5% and 3 ms.")  # fmt: skip
+    pinned = [n for n in fit.names if n not in fit.poorly_determined]
+    lines.append(f"- Pinned down (95% interval within a factor 2): {', '.join(pinned) or 'none'}; not pinned "
+                 f"down: {', '.join(fit.poorly_determined) or 'none'}.")  # fmt: skip
+    lines.append(f"- Table 1 scaled to the runner, with the fitted touchdown velocities, explains the ensemble "
+                 f"mean with R^2 {ens['r2_table']:.3f}.")  # fmt: skip
+    if not fit.result.converged:
+        lines.append(f"- The fit loop stopped on '{fit.result.reason}', not on a convergence test.")
+    return lines
+
+
+def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, threshold=20.0, which=10, free=None,
+             screen=2048, starts=3, window="active", progress=None):  # fmt: skip
+    """Identify a runner from a force-plate file and write ``out``/report.md with figures.
+
+    ``which``: the stances fitted (a count spread over the trial, ``"all"`` or 0-based indices).
+    Returns ``(out, fit)``.
+    """
+    from ._fit_stances import DEFAULT_FREE, fit_stances
+    from ._forceplate import read_force_plate
+    from ._stances import stances
+
+    say = progress or (lambda message: None)
+    out = Path(out)
+    check_output_dir(out)
+    trace = read_force_plate(path, rate=rate, vertical=vertical, unit=unit, body_mass=mass)
+    found = stances(trace, threshold=threshold, mass=mass)
+    say(f"{len(found)} stances")
+    mass = mass if mass is not None else found.body_weight_N / GRAVITY
+    table_body = Body.for_mass(mass)
+    fit = fit_stances(found, body=table_body, mass=mass, free=free or DEFAULT_FREE, which=which, screen=screen,
+                      starts=starts, window=window)  # fmt: skip
+    say(f"fitted: R^2 {fit.r2:.3f}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    os.chmod(tmp, default_mode(directory=True))
+    try:
+        ens = _figures(found, fit, table_body, fit.shoe, tmp)
+        files = ens["files"]
+        rows = ["| parameter | fitted | 95% interval | Table 1 scaled | unit | pinned down |",
+                "|---|---|---|---|---|---|"]  # fmt: skip
+        for n in fit.names:
+            lo, hi = fit.ci95[n]
+            ref = getattr(table_body, n) if n in Body.FIELDS else getattr(fit.shoe.__class__.hard(), n)
+            interval = f"{lo:.4g} to {hi:.4g}" if math.isfinite(lo) and math.isfinite(hi) else "unbounded"
+            rows.append(f"| {n} | {fit.values[n]:.4g} | {interval} | {float(ref):.4g} | {UNITS[n]} | "
+                        f"{'no' if n in fit.poorly_determined else 'yes'} |")  # fmt: skip
+        summary = found.summary()
+        ct = summary["contact_time_s"]
+        text = [
+            "# A runner identified from their ground reaction force",
+            "",
+            f"Generated {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC by `wobblejax identify` from "
+            f"`{path}`: {len(found)} full stances ({len(found.dropped)} cut off and dropped), contact time "
+            f"{ct['mean'] * 1e3:.0f} +- {ct['sd'] * 1e3:.0f} ms at {found.threshold:g} N; body mass {mass:.1f} kg "
+            f"(body weight from whole strides {found.body_weight_N / GRAVITY:.1f} kg). Fitted: "
+            f"{len(fit.stances_used)} stances, each from touchdown to its active peak, free "
+            f"{', '.join(fit.names)} shared, v0 and touchdown offset per stance; {fit.screened} candidates "
+            f"screened in one batch, the best polished; {fit.result.iterations} iterations ({fit.result.reason}).",
+            "",
+            "## Verdict",
+            "",
+            *_verdict(fit, ens),
+            "",
+            "## Stances",
+            "",
+            f"![stances]({files['stances']})",
+            "",
+            "## Table 1 scaled against the fitted model, over the ensemble",
+            "",
+            f"![ensemble]({files['ensemble']})",
+            "",
+            f"![fit]({files['fit']})",
+            "",
+            "## Parameters",
+            "",
+            *rows,
+            "",
+            f"RMSE {fit.rmse_N:.1f} N = {fit.rmse_BW:.3f} body weights; per-stance v0 {fit.v0.min():.2f} to "
+            f"{fit.v0.max():.2f} m/s, touchdown offset {fit.dt.min() * 1e3:.2f} to {fit.dt.max() * 1e3:.2f} ms.",
+            "",
+            "## What the model cannot follow",
+            "",
+            *[f"- {note}" for note in fit.notes],
+        ]
+        (tmp / "report.md").write_text("\n".join(text) + "\n")
+        check_output_dir(out)
+        if out.exists():
+            shutil.rmtree(out)
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out, fit
