@@ -10,6 +10,8 @@ from ._fit import FitResult as FitResult  # noqa: E402
 from ._fit import ShoeFit as ShoeFit  # noqa: E402
 from ._fit import fit as fit  # noqa: E402
 from ._fit import fit_shoe as fit_shoe  # noqa: E402
+from ._fit_stances import StanceFit as StanceFit  # noqa: E402
+from ._fit_stances import fit_stances as fit_stances  # noqa: E402
 from ._forceplate import ForcePlate as ForcePlate  # noqa: E402
 from ._forceplate import example_trial as example_trial  # noqa: E402
 from ._forceplate import read_force_plate as read_force_plate  # noqa: E402
