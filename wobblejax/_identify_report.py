@@ -61,7 +61,27 @@ def _figures(found, fit, table_body, shoe, out: Path) -> dict:
     fig.savefig(out / files["ensemble"], dpi=130)
     plt.close(fig)
     r2 = lambda m: 1 - float(np.sum((m - mean) ** 2) / np.sum((mean - mean.mean()) ** 2))  # noqa: E731
-    return {"files": files, "r2_ensemble": r2(fitted), "r2_table": r2(table)}
+    return {"files": files, "r2_ensemble": r2(fitted), "r2_table": r2(table), "t": t, "mean": mean, "fitted": fitted}
+
+
+def _cannot_follow(ens) -> list[str]:
+    """Where the fitted model departs most from the measured ensemble mean, in words from the numbers."""
+    t, mean, model = ens["t"], ens["mean"], ens["fitted"]
+    gap = model - mean
+    early = t <= 0.5 * t[-1]
+    i_hi = int(np.argmax(np.where(early, gap, -np.inf)))
+    i_lo = int(np.argmin(gap))
+    out = []
+    if gap[i_hi] > 0:
+        j = int(np.searchsorted(t, 0.010))
+        rate_data, rate_model = (mean[j] - mean[0]) / t[j] / 1e3, (model[j] - model[0]) / t[j] / 1e3
+        out.append(f"the early rise: at {t[i_hi] * 1e3:.0f} ms the model is {gap[i_hi]:.0f} N above the measured "
+                   f"mean ({model[i_hi]:.0f} against {mean[i_hi]:.0f} N); over the first {t[j] * 1e3:.0f} ms the "
+                   f"measured force rises {rate_data:.0f} N/ms, the model {rate_model:.0f} N/ms")  # fmt: skip
+    if gap[i_lo] < 0:
+        out.append(f"the largest shortfall: {-gap[i_lo]:.0f} N at {t[i_lo] * 1e3:.0f} ms "
+                   f"({model[i_lo]:.0f} against {mean[i_lo]:.0f} N)")  # fmt: skip
+    return out
 
 
 def _verdict(fit, ens) -> list[str]:
@@ -164,7 +184,7 @@ def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, thresh
             "",
             "## What the model cannot follow",
             "",
-            *[f"- {note}" for note in fit.notes],
+            *[f"- {note}" for note in _cannot_follow(ens) + fit.notes],
         ]
         (tmp / "report.md").write_text("\n".join(text) + "\n")
         check_output_dir(out)
