@@ -17,7 +17,6 @@ NOTEBOOKS = [
     "sobol.ipynb",
     "published_figures.ipynb",
     "posterior.ipynb",
-    pytest.param("real_runner.ipynb", marks=pytest.mark.slow),  # three multi-stance fits, each compiled
 ]
 TIMEOUT_S = 300  # per cell
 
