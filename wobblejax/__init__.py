@@ -1,47 +1,57 @@
-"""wobblejax: a differentiable JAX simulator of the Liu & Nigg (2000) running-impact model."""
+"""wobblejax: a differentiable JAX simulator of the Liu & Nigg (2000) running-impact model.
 
-import jax
+The names below are imported on first use (``wj.simulate`` imports jax, diffrax and the solve), so
+``import wobblejax`` and the command line's ``--help`` and input errors cost no jax import.
+"""
 
-jax.config.update("jax_enable_x64", True)
-
-from ._c3d import read_grf_c3d as read_grf_c3d  # noqa: E402
-from ._contact import contact_force as contact_force  # noqa: E402
-from ._fit import FitResult as FitResult  # noqa: E402
-from ._fit import ShoeFit as ShoeFit  # noqa: E402
-from ._fit import fit as fit  # noqa: E402
-from ._fit import fit_shoe as fit_shoe  # noqa: E402
-from ._identify import BodyFit as BodyFit  # noqa: E402
-from ._identify import Profile as Profile  # noqa: E402
-from ._identify import fit_body as fit_body  # noqa: E402
-from ._identify import profile_likelihood as profile_likelihood  # noqa: E402
-from ._io import GrfCurve as GrfCurve  # noqa: E402
-from ._io import PendulumCurve as PendulumCurve  # noqa: E402
-from ._io import read_grf_csv as read_grf_csv  # noqa: E402
-from ._io import read_pendulum_csv as read_pendulum_csv  # noqa: E402
-from ._metrics import METRIC_KEYS as METRIC_KEYS  # noqa: E402
-from ._metrics import Metrics as Metrics  # noqa: E402
-from ._metrics import metrics as metrics  # noqa: E402
-from ._model import STATE_NAMES as STATE_NAMES  # noqa: E402
-from ._model import total_energy as total_energy  # noqa: E402
-from ._model import touchdown_state as touchdown_state  # noqa: E402
-from ._model import vector_field as vector_field  # noqa: E402
-from ._params import GRAVITY as GRAVITY  # noqa: E402
-from ._params import Body as Body  # noqa: E402
-from ._params import Shoe as Shoe  # noqa: E402
-from ._params import replace as replace  # noqa: E402
-from ._pendulum import PendulumRun as PendulumRun  # noqa: E402
-from ._pendulum import pendulum as pendulum  # noqa: E402
-from ._sensitivity import SensitivityTable as SensitivityTable  # noqa: E402
-from ._sensitivity import SobolResult as SobolResult  # noqa: E402
-from ._sensitivity import gradient as gradient  # noqa: E402
-from ._sensitivity import sensitivity as sensitivity  # noqa: E402
-from ._sensitivity import sobol as sobol  # noqa: E402
-from ._simulate import STATUS as STATUS  # noqa: E402
-from ._simulate import Run as Run  # noqa: E402
-from ._simulate import simulate as simulate  # noqa: E402
-from ._sweep import BatchResult as BatchResult  # noqa: E402
-from ._sweep import SweepResult as SweepResult  # noqa: E402
-from ._sweep import simulate_batch as simulate_batch  # noqa: E402
-from ._sweep import sweep as sweep  # noqa: E402
+import importlib
+import os
+import sys
 
 __version__ = "0.1.0"
+
+# float64 throughout: set now if jax is imported already, else through its environment variable
+# (read when jax is imported); the first use of a name below sets it again.
+if "jax" in sys.modules:
+    sys.modules["jax"].config.update("jax_enable_x64", True)
+else:
+    os.environ["JAX_ENABLE_X64"] = "1"
+# Equinox's runtime checks (inside diffrax) are host callbacks, and JAX's persistent compilation
+# cache refuses programs that hold one: with EQX_ON_ERROR=nan they become NaN instead, and the
+# solves report failures as status codes that the API checks on the host (``raise_on_failure``).
+# Set only if equinox is not imported yet and the user has not chosen (README, "Errors").
+if "equinox" not in sys.modules:
+    os.environ.setdefault("EQX_ON_ERROR", "nan")
+
+#: Public name -> the module (under wobblejax) that defines it.
+_EXPORTS = {
+    **dict.fromkeys(("read_grf_c3d",), "_c3d"),
+    **dict.fromkeys(("contact_force",), "_contact"),
+    **dict.fromkeys(("FitResult", "ShoeFit", "fit", "fit_shoe"), "_fit"),
+    **dict.fromkeys(("BodyFit", "Profile", "fit_body", "profile_likelihood"), "_identify"),
+    **dict.fromkeys(("GrfCurve", "PendulumCurve", "read_grf_csv", "read_pendulum_csv"), "_io"),
+    **dict.fromkeys(("METRIC_KEYS", "Metrics", "metrics"), "_metrics"),
+    **dict.fromkeys(("STATE_NAMES", "total_energy", "touchdown_state", "vector_field"), "_model"),
+    **dict.fromkeys(("GRAVITY", "Body", "Shoe", "replace"), "_params"),
+    **dict.fromkeys(("PendulumRun", "pendulum"), "_pendulum"),
+    **dict.fromkeys(("SensitivityTable", "SobolResult", "gradient", "sensitivity", "sobol"), "_sensitivity"),
+    **dict.fromkeys(("STATUS", "Run", "SolveError", "simulate"), "_simulate"),
+    **dict.fromkeys(("BatchResult", "SweepResult", "simulate_batch", "sweep"), "_sweep"),
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'wobblejax' has no attribute {name!r}")
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    value = getattr(importlib.import_module(f"wobblejax.{module}"), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -25,11 +25,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _fit
+from ._names import FITTABLE
 from ._params import Body, Shoe
 from ._simulate import simulate
 
-#: Names a GRF fit may free: every Body field, the shoe's a-e, v0 (m/s) and the area factor A_c.
-FITTABLE = Body.FIELDS + Shoe.FIELDS + ("v0", "area")
+#: Names a GRF fit may free (``FITTABLE``): every Body field, the shoe's a-e, v0 (m/s) and the area
+#: factor A_c; their units:
 UNITS = {**Body.UNITS, **Shoe.UNITS, "v0": "m/s", "area": ""}
 DEFAULT_FREE = ("k1", "c1", "k2", "c2")
 DEFAULT_SAVE_DT = 1e-4  # s: the model's grid when the data are not on a uniform grid from t = 0

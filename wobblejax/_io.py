@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._params import GRAVITY
+from ._names import GRAVITY
 
 #: Fewest data rows a curve may have.
 MIN_SAMPLES = 8

@@ -10,23 +10,12 @@ import jax
 import jax.numpy as jnp
 
 from ._model import ground_force, vector_field
+from ._names import METRIC_KEYS as METRIC_KEYS  # JSON/CSV names of the metrics, in SI units
 from ._simulate import Run
 from ._solver import Tsit5
 
 IMPACT_WINDOW = 0.050  # s: the impact peak lies in the first 50 ms of contact (section 1)
 LOADING_BAND = (0.2, 0.8)  # fraction of the impact peak over which the maximum loading rate is taken
-
-#: JSON/CSV names of the metrics, in SI units.
-METRIC_KEYS = {
-    "impact_peak": "impact_peak_N",
-    "impact_time": "impact_time_s",
-    "active_peak": "active_peak_N",
-    "active_time": "active_time_s",
-    "loading_rate": "loading_rate_N_per_s",
-    "max_loading_rate": "max_loading_rate_N_per_s",
-    "contact_time": "contact_time_s",
-}
-
 
 class Metrics(eqx.Module):
     """GRF features of a Run; NaN where a feature does not exist, with the flag saying so.

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import ClassVar
 
 import equinox as eqx
@@ -10,10 +9,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-GRAVITY = 9.81  # m/s^2, "g is the gravity constant" (section 2)
-
-#: Sane range for the contact-law exponents b, d, e (dimensionless).
-EXPONENT_RANGE = (0.0, 4.0)
+from ._names import BODY_UNITS, DAMPERS, MASSES, SHOE_FIELDS, SHOE_UNITS, SPRINGS, check_field
+from ._names import EXPONENT_RANGE as EXPONENT_RANGE
+from ._names import GRAVITY as GRAVITY
 
 
 def _as_float(name: str, value) -> jax.Array:
@@ -40,18 +38,11 @@ def _repr(params) -> str:
     return f"{type(params).__name__}({', '.join(parts)})"
 
 
-def _check(name: str, value, unit: str, *, low: float, low_open: bool, high: float = math.inf):
-    """Raise a one-line ValueError if a concrete value is non-finite or outside (low, high]."""
+def _check(name: str, value) -> None:
+    """Raise a one-line ValueError if a concrete value is outside the field's range (``_names``)."""
     arr = _concrete(value)
-    if arr is None:
-        return
-    bad = ~np.isfinite(arr) | (arr <= low if low_open else arr < low) | (arr > high)
-    if np.any(bad):
-        shown = arr[bad].flat[0] if arr.ndim else arr.item()
-        rel = ">" if low_open else ">="
-        rng = f"{rel} {low:g}" + ("" if math.isinf(high) else f" and <= {high:g}")
-        unit = f" {unit}" if unit else ""
-        raise ValueError(f"{name} must be finite and {rng}{unit}, got {float(shown):g}")
+    if arr is not None:
+        check_field(name, arr)
 
 
 class Body(eqx.Module):
@@ -75,15 +66,11 @@ class Body(eqx.Module):
     c2: jax.Array  # m1-m2 damper (N s/m)
     c4: jax.Array  # m3-m4 damper (N s/m)
 
-    MASSES: ClassVar[tuple[str, ...]] = ("m1", "m2", "m3", "m4")
-    SPRINGS: ClassVar[tuple[str, ...]] = ("k1", "k2", "k3", "k4", "k5")
-    DAMPERS: ClassVar[tuple[str, ...]] = ("c1", "c2", "c4")
+    MASSES: ClassVar[tuple[str, ...]] = MASSES
+    SPRINGS: ClassVar[tuple[str, ...]] = SPRINGS
+    DAMPERS: ClassVar[tuple[str, ...]] = DAMPERS
     FIELDS: ClassVar[tuple[str, ...]] = MASSES + SPRINGS + DAMPERS
-    UNITS: ClassVar[dict[str, str]] = {
-        **{n: "kg" for n in MASSES},
-        **{n: "N/m" for n in SPRINGS},
-        **{n: "N s/m" for n in DAMPERS},
-    }
+    UNITS: ClassVar[dict[str, str]] = BODY_UNITS
 
     def __init__(
         self,
@@ -96,10 +83,8 @@ class Body(eqx.Module):
             setattr(self, name, _as_float(name, value))
 
     def __check_init__(self):
-        for name in self.MASSES:
-            _check(name, getattr(self, name), "kg", low=0.0, low_open=True)
-        for name in self.SPRINGS + self.DAMPERS:
-            _check(name, getattr(self, name), self.UNITS[name], low=0.0, low_open=False)
+        for name in self.FIELDS:
+            _check(name, getattr(self, name))
 
     __repr__ = _repr
 
@@ -152,20 +137,16 @@ class Shoe(eqx.Module):
     d: jax.Array
     e: jax.Array
 
-    FIELDS: ClassVar[tuple[str, ...]] = ("a", "b", "c", "d", "e")
-    UNITS: ClassVar[dict[str, str]] = {"a": "N/m^b", "b": "", "c": "N s^e/m^(d+e)", "d": "", "e": ""}
+    FIELDS: ClassVar[tuple[str, ...]] = SHOE_FIELDS
+    UNITS: ClassVar[dict[str, str]] = SHOE_UNITS
 
     def __init__(self, a, b, c, d, e):
         for name, value in dict(a=a, b=b, c=c, d=d, e=e).items():
             setattr(self, name, _as_float(name, value))
 
     def __check_init__(self):
-        _check("a", self.a, "N/m^b", low=0.0, low_open=False)
-        _check("c", self.c, "N s^e/m^(d+e)", low=0.0, low_open=False)
-        lo, hi = EXPONENT_RANGE
-        _check("b", self.b, "", low=lo, low_open=True, high=hi)
-        _check("d", self.d, "", low=lo, low_open=False, high=hi)
-        _check("e", self.e, "", low=lo, low_open=True, high=hi)
+        for name in ("a", "c", "b", "d", "e"):  # the order of the checks before
+            _check(name, getattr(self, name))
 
     __repr__ = _repr
 

@@ -51,15 +51,16 @@ import numpy as np
 import optimistix as optx
 
 from ._contact import contact_force, unclipped_contact_force
+from ._names import PENDULUM_MASS, PENDULUM_SAVE_DT, PENDULUM_V0
 from ._params import Shoe
-from ._simulate import _save_count
+from ._simulate import _save_count, raise_on_failure
 from ._solver import Tsit5
 
 #: Default striking mass (kg) and impact velocity (m/s): ASTM F1614 (8.5 kg dropped 50 mm).
-DEFAULT_MASS = 8.5
-DEFAULT_V0 = 1.0
+DEFAULT_MASS = PENDULUM_MASS
+DEFAULT_V0 = PENDULUM_V0
 DEFAULT_AREA = 1.0  # contact-area factor A_c of the pendulum (section 2)
-DEFAULT_SAVE_DT = 1e-4  # s: 10 kHz, ~230 samples over a hard-shoe impact
+DEFAULT_SAVE_DT = PENDULUM_SAVE_DT  # s: 10 kHz, ~230 samples over a hard-shoe impact
 DEFAULT_RTOL = 1e-8
 DEFAULT_ATOL = 1e-11
 DEFAULT_MAX_STEPS = 4096
@@ -167,7 +168,6 @@ def solve_pendulum(
     *,
     max_steps: int = DEFAULT_MAX_STEPS,
     adjoint: diffrax.AbstractAdjoint | None = None,
-    throw: bool = False,
     event: bool = True,
 ):
     """The pendulum impact sampled at ``ts`` (s, non-decreasing, >= 0): a pure JAX function.
@@ -186,8 +186,6 @@ def solve_pendulum(
     """
     ts = jnp.asarray(ts, jnp.float64)
     invalid = invalid_inputs(shoe, mass, v0, area)
-    if throw:
-        ts = eqx.error_if(ts, invalid, "invalid input: a shoe parameter, the mass, v0 or the area is out of range")
     safe_shoe = jax.tree_util.tree_map(lambda p, d: jnp.where(invalid, d, p), shoe, Shoe.hard())
     safe_mass = jnp.where(invalid, DEFAULT_MASS, mass)
     safe_v0 = jnp.where(invalid, DEFAULT_V0, v0)
@@ -206,7 +204,7 @@ def solve_pendulum(
         stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
         event=diffrax.Event(_leaves, root_finder=optx.Newton(rtol=1e-10, atol=1e-12)) if event else None,
         max_steps=max_steps,
-        throw=throw,
+        throw=False,  # failures are status codes (no host callbacks: the program can be cached)
         adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
     )
     # With a terminating event diffrax packs the samples before the event, then the final
@@ -233,9 +231,9 @@ def solve_pendulum(
 
 
 @eqx.filter_jit
-def _pendulum(shoe, mass, v0, area, ts, rtol, atol, *, max_steps, adjoint, throw):
+def _pendulum(shoe, mass, v0, area, ts, rtol, atol, *, max_steps, adjoint):
     x, v, force, t_leave, v_leave, separated, status, steps = solve_pendulum(
-        shoe, mass, v0, area, ts, rtol, atol, max_steps=max_steps, adjoint=adjoint, throw=throw
+        shoe, mass, v0, area, ts, rtol, atol, max_steps=max_steps, adjoint=adjoint
     )
     in_contact = jnp.where(separated, ts < t_leave, True) & (status == 0)
     return PendulumRun(
@@ -375,8 +373,13 @@ def pendulum(
         jnp.asarray(atol, dtype),
         max_steps=max_steps,
         adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
-        throw=throw,
     )
+    if throw:
+        messages = {
+            1: "invalid input: a shoe parameter, the mass, v0 or the area is out of range",
+            2: f"maximum number of solver steps reached (max_steps={max_steps})",
+        }
+        run = raise_on_failure(run, run.status, messages)
     if padded != n:
         run = eqx.tree_at(
             lambda r: (r.ts, r.deformation, r.velocity, r.force, r.in_contact),

@@ -30,18 +30,20 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._metrics import METRIC_KEYS, metrics
+from ._names import METRIC_UNITS, PARAMETERS
+from ._names import PARAMETER_UNITS as PARAMETER_UNITS
+from ._names import SENSITIVITY_METRICS as DEFAULT_METRICS
 from ._params import Body, Shoe
-from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, DEFAULT_SAVE_DT, _check_scalar, simulate
+from ._simulate import (
+    DEFAULT_ATOL,
+    DEFAULT_MAX_STEPS,
+    DEFAULT_RTOL,
+    DEFAULT_SAVE_DT,
+    _check_scalar,
+    raise_on_failure,
+    simulate,
+)
 
-#: The 18 inputs, in table order: 12 body fields (Table 1), 5 shoe fields (Table 2), v0.
-PARAMETERS: tuple[str, ...] = Body.FIELDS + Shoe.FIELDS + ("v0",)
-#: Unit of each input (derivatives are in metric unit per this unit).
-PARAMETER_UNITS: dict[str, str] = {**Body.UNITS, **Shoe.UNITS, "v0": "m/s"}
-#: Metrics of ``sensitivity`` by default.
-DEFAULT_METRICS = ("impact_peak", "impact_time", "loading_rate", "active_peak")
-#: SI unit of each metric.
-METRIC_UNITS = {"impact_peak": "N", "impact_time": "s", "active_peak": "N", "active_time": "s",
-                "loading_rate": "N/s", "max_loading_rate": "N/s", "contact_time": "s"}  # fmt: skip
 #: Metrics that can be differentiated (the flags are booleans).
 DIFFERENTIABLE = tuple(METRIC_KEYS)
 
@@ -81,40 +83,48 @@ def _check_metrics(names: Sequence[str]) -> tuple[str, ...]:
     return names
 
 
-def _metric_vector(body, shoe, v0, names, area, rtol, atol, *, t1, save_dt, max_steps, adjoint, throw=True):
+def _metric_vector(body, shoe, v0, names, area, rtol, atol, *, t1, save_dt, max_steps, adjoint):
+    """The metrics ``names`` of one solve (NaN where it failed), and its status."""
     run = simulate(body, shoe, v0=v0, t1=t1, area=area, save_dt=save_dt, rtol=rtol, atol=atol,
-                   max_steps=max_steps, adjoint=adjoint, throw=throw)  # fmt: skip
+                   max_steps=max_steps, adjoint=adjoint, throw=False)  # fmt: skip
     m = metrics(run)
-    return jnp.stack([getattr(m, n) for n in names])
+    return jnp.stack([getattr(m, n) for n in names]), run.status
 
 
 @eqx.filter_jit
 def _jacobian_forward(body, shoe, v0, area, rtol, atol, names, t1, save_dt, max_steps):
     def f(body, shoe, v0):
-        out = _metric_vector(body, shoe, v0, names, area, rtol, atol, t1=t1, save_dt=save_dt,
-                             max_steps=max_steps, adjoint=diffrax.ForwardMode())  # fmt: skip
-        return out, out
+        out, status = _metric_vector(body, shoe, v0, names, area, rtol, atol, t1=t1, save_dt=save_dt,
+                                     max_steps=max_steps, adjoint=diffrax.ForwardMode())  # fmt: skip
+        return out, (out, status)
 
-    (d_body, d_shoe, d_v0), values = jax.jacfwd(f, argnums=(0, 1, 2), has_aux=True)(body, shoe, v0)
-    return values, d_body, d_shoe, d_v0
+    (d_body, d_shoe, d_v0), (values, status) = jax.jacfwd(f, argnums=(0, 1, 2), has_aux=True)(body, shoe, v0)
+    return values, d_body, d_shoe, d_v0, status
 
 
 @eqx.filter_jit
 def _gradient_forward(body, shoe, v0, area, rtol, atol, name, t1, save_dt, max_steps):
-    values, d_body, d_shoe, d_v0 = _jacobian_forward(body, shoe, v0, area, rtol, atol, (name,), t1, save_dt, max_steps)
+    values, d_body, d_shoe, d_v0, status = _jacobian_forward(body, shoe, v0, area, rtol, atol, (name,), t1, save_dt,
+                                                             max_steps)  # fmt: skip
     first = lambda x: x[..., 0]  # noqa: E731  (the one metric's row)
-    return first(values), jax.tree_util.tree_map(first, d_body), jax.tree_util.tree_map(first, d_shoe), first(d_v0)
+    out = first(values), jax.tree_util.tree_map(first, d_body), jax.tree_util.tree_map(first, d_shoe), first(d_v0)
+    return out, status
 
 
 @eqx.filter_jit
 def _gradient_reverse(body, shoe, v0, area, rtol, atol, name, t1, save_dt, max_steps):
     def f(body, shoe, v0):
-        out = _metric_vector(body, shoe, v0, (name,), area, rtol, atol, t1=t1, save_dt=save_dt,
-                             max_steps=max_steps, adjoint=diffrax.RecursiveCheckpointAdjoint())[0]  # fmt: skip
-        return out, out
+        out, status = _metric_vector(body, shoe, v0, (name,), area, rtol, atol, t1=t1, save_dt=save_dt,
+                                     max_steps=max_steps, adjoint=diffrax.RecursiveCheckpointAdjoint())  # fmt: skip
+        return out[0], (out[0], status)
 
-    (d_body, d_shoe, d_v0), value = jax.grad(f, argnums=(0, 1, 2), has_aux=True)(body, shoe, v0)
-    return value, d_body, d_shoe, d_v0
+    (d_body, d_shoe, d_v0), (value, status) = jax.grad(f, argnums=(0, 1, 2), has_aux=True)(body, shoe, v0)
+    return (value, d_body, d_shoe, d_v0), status
+
+
+def _solve_messages(max_steps: int) -> dict[int, str]:
+    return {1: "invalid input: a parameter or v0 is out of range",
+            2: f"maximum number of solver steps reached (max_steps={max_steps})"}  # fmt: skip
 
 
 def _arrays(v0, area, rtol, atol):
@@ -149,11 +159,11 @@ def gradient(
     """
     (name,) = _check_metrics(metric)
     arrays = _arrays(v0, area, rtol, atol)
-    if mode == "reverse":
-        return _gradient_reverse(body, shoe, *arrays, name, t1, save_dt, max_steps)
-    if mode != "forward":
+    if mode not in ("forward", "reverse"):
         raise ValueError(f"mode must be 'forward' or 'reverse', got {mode!r}")
-    return _gradient_forward(body, shoe, *arrays, name, t1, save_dt, max_steps)
+    program = _gradient_reverse if mode == "reverse" else _gradient_forward
+    out, status = program(body, shoe, *arrays, name, t1, save_dt, max_steps)
+    return raise_on_failure(out, status, _solve_messages(max_steps))
 
 
 class SensitivityTable:
@@ -217,8 +227,8 @@ def sensitivity(
     derivatives.
     """
     names = _check_metrics(metrics)
-    values, d_body, d_shoe, d_v0 = _jacobian_forward(body, shoe, *_arrays(v0, area, rtol, atol), names, t1, save_dt,
-                                                     max_steps)  # fmt: skip
+    *out, status = _jacobian_forward(body, shoe, *_arrays(v0, area, rtol, atol), names, t1, save_dt, max_steps)
+    values, d_body, d_shoe, d_v0 = raise_on_failure(out, status, _solve_messages(max_steps))
     columns = {n: np.asarray(getattr(d_body, n)) for n in Body.FIELDS}
     columns.update({n: np.asarray(getattr(d_shoe, n)) for n in Shoe.FIELDS})
     columns["v0"] = np.asarray(d_v0)
@@ -264,7 +274,7 @@ class SobolResult:
 def _batch_metrics(body, shoe, v0, names, t1, save_dt, rtol, atol, max_steps):
     def one(body, shoe, v0):
         return _metric_vector(body, shoe, v0, names, jnp.asarray(2.0), rtol, atol, t1=t1, save_dt=save_dt,
-                              max_steps=max_steps, adjoint=None, throw=False)  # fmt: skip
+                              max_steps=max_steps, adjoint=None)[0]  # fmt: skip
 
     return jax.vmap(one)(body, shoe, v0)
 

@@ -17,6 +17,30 @@ from ._solver import Tsit5
 #: Per-member status codes of a Run (``run.status``); 0 is success.
 STATUS = {0: "ok", 1: "invalid input", 2: "maximum number of solver steps reached", 3: "solver failed"}
 
+
+class SolveError(RuntimeError):
+    """A solve asked to ``throw`` failed (invalid input, the step limit, a solver failure): one line."""
+
+
+def raise_on_failure(outputs, status, messages: dict[int, str]):
+    """``outputs`` unchanged, after raising :class:`SolveError` if any member's ``status`` is not 0.
+
+    The compiled programs carry no error checks of their own (no host callbacks, so JAX's persistent
+    cache can store them): failures come back as status codes and NaN, checked here on the host.
+    Under a trace (the caller's own ``jit``/``vmap``/``grad``) the check becomes an equinox runtime
+    error in the caller's program instead; ``messages`` maps each non-zero code to its message.
+    """
+    if isinstance(status, jax.core.Tracer):
+        msgs = [messages.get(code, STATUS.get(code, "failed")) for code in range(max(STATUS) + 1)]
+        return eqx.branched_error_if(outputs, status != 0, status, msgs, on_error="raise")
+    codes = np.asarray(status).ravel()
+    failed = np.flatnonzero(codes != 0)
+    if failed.size:
+        code = int(codes[failed[0]])
+        where = f" (member {failed[0]} of {codes.size}, {failed.size} failed)" if codes.size > 1 else ""
+        raise SolveError(messages.get(code, STATUS.get(code, "failed")) + where)
+    return outputs
+
 DEFAULT_RTOL = 1e-7
 DEFAULT_ATOL = 1e-10
 DEFAULT_SAVE_DT = 1e-4  # s (0.1 ms)
@@ -79,8 +103,7 @@ def _check_scalar(name, value, unit, *, positive=False, nonnegative=False):
 
 @eqx.filter_jit
 def _solve(
-    body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int, throw: bool, adjoint, ts=None,
-    save_steps: bool = False,
+    body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int, adjoint, ts=None, save_steps: bool = False
 ):
     """The solve behind ``simulate`` and the batch path.
 
@@ -89,10 +112,9 @@ def _solve(
     rows; rows after the last step repeat the final time and state). Metrics refine between samples
     with exact derivatives, so the solver's own steps are enough samples for them, and saving there
     skips all dense-output interpolation: the batch path's choice.
+    Failures are status codes and NaN, never errors raised inside the program (``raise_on_failure``).
     """
     invalid = body.invalid() | shoe.invalid() | ~jnp.all(jnp.isfinite(y0)) | ~(area > 0) | ~jnp.isfinite(area)
-    if throw:
-        y0 = eqx.error_if(y0, invalid, "invalid input: a parameter, v0 or the initial state is out of range")
     # Solve invalid members with the defaults so a batch does not spin on NaNs; outputs are masked below.
     safe_body = jax.tree_util.tree_map(lambda x, d: jnp.where(invalid, d, x), body, Body())
     safe_shoe = jax.tree_util.tree_map(lambda x, d: jnp.where(invalid, d, x), shoe, Shoe.hard())
@@ -110,7 +132,7 @@ def _solve(
         saveat=diffrax.SaveAt(t0=True, steps=True) if save_steps else diffrax.SaveAt(ts=ts),
         stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
         max_steps=max_steps,
-        throw=throw,
+        throw=False,
         adjoint=adjoint,
     )
     result = solution.result
@@ -170,7 +192,8 @@ def simulate(
         save_dt: spacing of the saved samples (s); metrics refine peaks between samples.
         rtol, atol: tolerances of the adaptive Tsit5 solver (passed as arrays: no recompile).
         max_steps: solver step limit; reaching it sets ``status = 2`` (or raises if ``throw``).
-        throw: raise on invalid input or solver failure; if False, report it in ``run.status``
+        throw: raise :class:`SolveError` on invalid input or solver failure (inside a ``jit`` of
+            the caller's, an equinox runtime error); if False, report it in ``run.status``
             and NaN-fill the failed member's outputs (for batches, where one failure must not
             hide the others).
         adjoint: how gradients flow through the solve. The default,
@@ -195,7 +218,7 @@ def simulate(
             raise ValueError(f"y0 must have shape (8,), got {y0.shape}")
         _check_scalar("y0", y0, "")
     dtype = jnp.float64
-    return _solve(
+    run = _solve(
         body,
         shoe,
         y0,
@@ -205,6 +228,12 @@ def simulate(
         jnp.asarray(atol, dtype),
         n_save=n_save,
         max_steps=max_steps,
-        throw=throw,
         adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
     )
+    if not throw:
+        return run
+    messages = {
+        1: "invalid input: a parameter, v0 or the initial state is out of range",
+        2: f"maximum number of solver steps reached (max_steps={max_steps})",
+    }
+    return raise_on_failure(run, run.status, messages)

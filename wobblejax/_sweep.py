@@ -24,6 +24,7 @@ import numpy as np
 from ._atomic import atomic_path
 from ._metrics import IMPACT_WINDOW, METRIC_KEYS, Metrics, _metrics_one
 from ._model import touchdown_state
+from ._names import GRID_NAMES
 from ._params import Body, Shoe
 from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, DEFAULT_SAVE_DT, STATUS, _solve, simulate
 
@@ -36,8 +37,6 @@ BATCH_RTOL = 1e-6
 
 #: Grid names besides the Body and Shoe fields: touchdown velocity (m/s) and the mass ratios of
 #: section 2, r_lm = m1/m2 at constant m1 + m2 and r_um = m3/m4 at constant m3 + m4.
-EXTRA_NAMES = ("v0", "r_lm", "r_um")
-GRID_NAMES = Body.FIELDS + Shoe.FIELDS + EXTRA_NAMES
 UNITS = {**Body.UNITS, **Shoe.UNITS, "v0": "m/s", "r_lm": "", "r_um": ""}
 
 #: Members per device in a chunk when ``chunk_size`` is not given. Each of the ~30 kernels of a
@@ -103,7 +102,7 @@ def _chunk(members, area, rtol, atol, *, t1: float, save_dt: float, max_steps: i
         y0 = jnp.where(values["v0"] >= 0, touchdown_state(values["v0"]), jnp.nan)
         run = _solve(
             body, shoe, y0, area, t1, rtol, atol, n_save=2 if ts is None else len(ts),
-            max_steps=max_steps, throw=False, adjoint=diffrax.RecursiveCheckpointAdjoint(), ts=ts,
+            max_steps=max_steps, adjoint=diffrax.RecursiveCheckpointAdjoint(), ts=ts,
             save_steps=ts is None,
         )  # fmt: skip
         return _metrics_one(run, polish=ts is None), run.status, run.num_steps

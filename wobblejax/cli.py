@@ -1,4 +1,10 @@
-"""The ``wobblejax`` command line: a thin front over the API (parse, call, print)."""
+"""The ``wobblejax`` command line: a thin front over the API (parse, call, print).
+
+Each subcommand is one module under ``wobblejax._commands`` with ``NAME``, ``HELP``,
+``add_arguments(parser)`` and ``run(args) -> int``. Its module-level imports must not import jax or
+matplotlib (``--help``, argument errors and bad values then answer at once); ``run`` imports the
+heavy modules after checking its input. A new command is one module and one line in ``COMMANDS``.
+"""
 
 from __future__ import annotations
 
@@ -9,8 +15,16 @@ import sys
 from ._atomic import check_writable
 from ._commands._common import UserError
 
-#: Subcommand modules under wobblejax._commands, in the order ``--help`` lists them.
-COMMANDS = ("simulate", "reproduce", "sensitivity", "sweep", "fit_body", "pendulum", "fit_shoe")
+#: Subcommand name -> the module that implements it, in the order ``--help`` lists them.
+COMMANDS = {
+    "simulate": "wobblejax._commands.simulate",
+    "reproduce": "wobblejax._commands.reproduce",
+    "sensitivity": "wobblejax._commands.sensitivity",
+    "sweep": "wobblejax._commands.sweep",
+    "fit-body": "wobblejax._commands.fit_body",
+    "pendulum": "wobblejax._commands.pendulum",
+    "fit-shoe": "wobblejax._commands.fit_shoe",
+}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -21,9 +35,9 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="wobblejax", description="Liu & Nigg (2000) running-impact model, in JAX.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
-    for name in COMMANDS:
-        module = importlib.import_module(f"wobblejax._commands.{name.replace('-', '_')}")
-        command = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
+    for name, path in COMMANDS.items():
+        module = importlib.import_module(path)
+        command = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(command)
         command.set_defaults(_run=module.run)
     return parser
@@ -32,11 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    import equinox as eqx
-
     from ._config import enable_compilation_cache
 
-    enable_compilation_cache()
+    enable_compilation_cache()  # before jax is imported: only its environment variables
     try:
         # Every output file is checked before any work, so a bad path never costs a run, and one
         # bad path among several never leaves the others written.
@@ -47,27 +59,35 @@ def main(argv: list[str] | None = None) -> int:
     except (UserError, ValueError, OSError) as err:
         print(f"wobblejax {args.command}: error: {err}", file=sys.stderr)
         return 2
-    except eqx.EquinoxRuntimeError as err:  # a check inside the compiled solve (e.g. the step limit)
-        print(f"wobblejax {args.command}: error: the solve failed: {_runtime_message(err)} "
-              "(are the inputs extreme? check --set, --v0, --t1)", file=sys.stderr)  # fmt: skip
-        return 1
     except MemoryError:
         print(f"wobblejax {args.command}: error: not enough memory for this request (fewer samples or members)",
               file=sys.stderr)  # fmt: skip
         return 2
+    except KeyboardInterrupt:
+        print(f"wobblejax {args.command}: interrupted", file=sys.stderr)
+        return 130
     except Exception as err:
+        if _is_solve_failure(err):
+            print(f"wobblejax {args.command}: error: the solve failed: {_runtime_message(err)} "
+                  "(are the inputs extreme? check --set, --v0, --t1)", file=sys.stderr)  # fmt: skip
+            return 1
         if "RESOURCE_EXHAUSTED" not in str(err):
             raise
         print(f"wobblejax {args.command}: error: not enough memory for this request (fewer samples or members): "
               f"{str(err).strip().splitlines()[0][:200]}", file=sys.stderr)  # fmt: skip
         return 2
-    except KeyboardInterrupt:
-        print(f"wobblejax {args.command}: interrupted", file=sys.stderr)
-        return 130
+
+
+def _is_solve_failure(err: Exception) -> bool:
+    """A failed solve: wobblejax's SolveError, or a check inside equinox (only imported if used)."""
+    simulate, equinox = sys.modules.get("wobblejax._simulate"), sys.modules.get("equinox")
+    return (simulate is not None and isinstance(err, simulate.SolveError)) or (
+        equinox is not None and isinstance(err, equinox.EquinoxRuntimeError)
+    )
 
 
 def _runtime_message(err: Exception) -> str:
-    """The one informative line of an equinox runtime error (its text starts with stack traces)."""
+    """The one informative line of a solve error (an equinox error's text starts with stack traces)."""
     lines = [line.strip() for line in str(err).splitlines() if line.strip()]
     for line in lines:
         if line.startswith("equinox.EquinoxRuntimeError:"):

@@ -1,4 +1,7 @@
-"""Helpers shared by the subcommands: model options, --set parsing, JSON, atomic writes."""
+"""Helpers shared by the subcommands: model options, --set parsing, JSON, atomic writes.
+
+Nothing here imports jax at module level: input is checked against ``wobblejax._names`` first.
+"""
 
 from __future__ import annotations
 
@@ -6,8 +9,8 @@ import argparse
 import json
 import math
 
-from .._atomic import atomic_path  # noqa: F401  (re-exported for the subcommands)
-from .._params import Body, Shoe
+from .._atomic import atomic_path as atomic_path  # for the subcommands
+from .._names import BODY_FIELDS, BODY_UNITS, SHOE_FIELDS, SHOE_UNITS, check_field, check_range
 
 
 class UserError(Exception):
@@ -22,7 +25,7 @@ def add_model_arguments(parser: argparse.ArgumentParser, *, v0: bool = True, t1:
         metavar="NAME=VALUE",
         action="append",
         default=[],
-        help="change one Body (m1..c4) or Shoe (a..e) field, SI units; repeatable",
+        help="change one field, SI units; repeatable. " + field_list(BODY_FIELDS + SHOE_FIELDS),
     )
     if v0:
         parser.add_argument("--v0", type=finite_float("--v0"), default=0.6, help="touchdown velocity, m/s (0.6)")
@@ -62,13 +65,33 @@ def parse_assignments(items: list[str], option: str = "--set") -> dict[str, floa
     return out
 
 
-def model_from_args(args) -> tuple[Body, Shoe]:
-    """The Body and Shoe that --shoe and --set describe."""
-    changes = parse_assignments(args.set)
-    unknown = [n for n in changes if n not in Body.FIELDS + Shoe.FIELDS]
+def field_list(names) -> str:
+    """``body: m1 (kg), ...; shoe: a (N/m^b), ...`` for a --set help text."""
+    units = {**BODY_UNITS, **SHOE_UNITS}
+    shown = lambda group: ", ".join(f"{n} ({units[n]})" if units[n] else n for n in group)  # noqa: E731
+    body, shoe = [n for n in names if n in BODY_UNITS], [n for n in names if n in SHOE_UNITS]
+    return "; ".join(part for part in (body and f"body: {shown(body)}", shoe and f"shoe: {shown(shoe)}") if part)
+
+
+def check_changes(changes: dict[str, float], known, what: str = "parameter") -> None:
+    """Unknown names and out-of-range values of --set, before anything imports jax."""
+    unknown = [n for n in changes if n not in known]
     if unknown:
-        known = ", ".join(Body.FIELDS + Shoe.FIELDS)
-        raise UserError(f"--set: unknown parameter {unknown[0]!r} (known: {known})")
+        raise UserError(f"--set: unknown {what} {unknown[0]!r} (known: {', '.join(known)})")
+    for name, value in changes.items():
+        check_field(name, value)
+
+
+def model_from_args(args):
+    """The Body and Shoe that --shoe and --set describe (--set, --v0 and --t1 checked first)."""
+    changes = parse_assignments(args.set)
+    check_changes(changes, BODY_FIELDS + SHOE_FIELDS)
+    if getattr(args, "v0", None) is not None:
+        check_range("v0", args.v0, "m/s", low=0.0, low_open=False)  # touchdown: moving down (or at rest)
+    if getattr(args, "t1", None) is not None:
+        check_range("t1", args.t1, "s", low=0.0, low_open=True)
+    from .._params import Body, Shoe
+
     base = Shoe.soft() if args.shoe == "soft" else Shoe.hard()
     shoe_values = {n: getattr(base, n) for n in Shoe.FIELDS}
     shoe_values.update({n: v for n, v in changes.items() if n in Shoe.FIELDS})

@@ -9,9 +9,7 @@ from __future__ import annotations
 import math
 import sys
 
-import numpy as np
-
-from .._identify import FITTABLE, UNITS, fit_body
+from .._names import FITTABLE
 from ._common import UserError, add_model_arguments, atomic_path, finite_float, model_from_args, print_json
 
 NAME = "fit-body"
@@ -52,6 +50,8 @@ def _read(args):
     from .._io import read_grf_csv
 
     curve = read_grf_csv(path, body_mass=args.body_mass)
+    import numpy as np
+
     ts, force = np.asarray(curve.time, float), np.asarray(curve.force, float)
     if args.threshold is not None:
         from .._c3d import trim_to_contact
@@ -99,6 +99,8 @@ def run(args) -> int:
         raise UserError(f"--threshold must be >= 0 N, got {args.threshold:g}")
     body, shoe = model_from_args(args)
     ts, force = _read(args)
+    from .._identify import UNITS, fit_body
+
     fit = fit_body(ts, force, shoe, free=free, body=body, v0=args.v0, fit_v0=args.fit_v0, starts=args.starts)
     if args.plot:
         shown = ", ".join(f"{n} = {fit.values[n]:.4g} {UNITS[n]}".rstrip() for n in fit.names)

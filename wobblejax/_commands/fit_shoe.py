@@ -43,8 +43,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from .._fit import fit_shoe, initial_shoe_guess
-    from .._io import read_pendulum_csv
+    from .._io import read_pendulum_csv  # numpy only: a bad file is refused before jax is imported
 
     if args.seed < 0:
         raise UserError(f"--seed must be >= 0, got {args.seed}")
@@ -67,6 +66,8 @@ def run(args) -> int:
     if not free:
         raise UserError("--fix: nothing left to fit")
     curves = [read_pendulum_csv(path) for path in args.files]
+    from .._fit import fit_shoe, initial_shoe_guess
+
     init = None
     if start:
         impacts = [c.impact(args.mass)[0] for c in curves]

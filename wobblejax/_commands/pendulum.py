@@ -4,30 +4,30 @@ from __future__ import annotations
 
 import csv
 
-from .._params import Shoe
-from ._common import UserError, atomic_path, finite_float, parse_assignments, print_json
+from .._names import PENDULUM_MASS, PENDULUM_SAVE_DT, PENDULUM_V0, SHOE_FIELDS
+from ._common import UserError, atomic_path, check_changes, field_list, finite_float, parse_assignments, print_json
 
 NAME = "pendulum"
 HELP = "simulate a pendulum impact test on a shoe (force-deformation curve, as in Table 2's source)"
 
 
 def add_arguments(parser) -> None:
-    from .._pendulum import DEFAULT_MASS, DEFAULT_SAVE_DT, DEFAULT_V0
-
     parser.add_argument("--shoe", choices=("soft", "hard"), default="hard", help="Table 2 shoe (default: hard)")
     parser.add_argument(
-        "--set", metavar="NAME=VALUE", action="append", default=[], help="change one shoe parameter (a..e); repeatable"
+        "--set", metavar="NAME=VALUE", action="append", default=[],
+        help="change one shoe parameter, SI units; repeatable. " + field_list(SHOE_FIELDS),
+    )  # fmt: skip
+    parser.add_argument(
+        "--mass", type=finite_float("--mass"), default=PENDULUM_MASS, help=f"striking mass, kg ({PENDULUM_MASS:g})"
     )
     parser.add_argument(
-        "--mass", type=finite_float("--mass"), default=DEFAULT_MASS, help=f"striking mass, kg ({DEFAULT_MASS:g})"
-    )
-    parser.add_argument(
-        "--v0", type=finite_float("--v0"), default=DEFAULT_V0, help=f"impact velocity, m/s ({DEFAULT_V0:g})"
+        "--v0", type=finite_float("--v0"), default=PENDULUM_V0, help=f"impact velocity, m/s ({PENDULUM_V0:g})"
     )
     parser.add_argument("--area", type=finite_float("--area"), default=1.0, help="contact-area factor A_c (1)")
     parser.add_argument(
-        "--save-dt", type=finite_float("--save-dt"), default=DEFAULT_SAVE_DT, help="sample spacing, s (0.0001)"
-    )
+        "--save-dt", type=finite_float("--save-dt"), default=PENDULUM_SAVE_DT,
+        help=f"sample spacing, s ({PENDULUM_SAVE_DT:g})",
+    )  # fmt: skip
     parser.add_argument(
         "--noise", type=finite_float("--noise"), default=0.0,
         help="Gaussian force noise in the CSV and plot, as a fraction of the peak force (e.g. 0.01)",
@@ -41,11 +41,12 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
 
-def shoe_from_args(args) -> Shoe:
+def shoe_from_args(args):
+    """The Shoe that --shoe and --set describe (--set checked before jax is imported)."""
     changes = parse_assignments(args.set)
-    unknown = [n for n in changes if n not in Shoe.FIELDS]
-    if unknown:
-        raise UserError(f"--set: unknown shoe parameter {unknown[0]!r} (known: {', '.join(Shoe.FIELDS)})")
+    check_changes(changes, SHOE_FIELDS, "shoe parameter")
+    from .._params import Shoe
+
     base = Shoe.soft() if args.shoe == "soft" else Shoe.hard()
     values = {n: float(getattr(base, n)) for n in Shoe.FIELDS}
     values.update(changes)
@@ -53,9 +54,6 @@ def shoe_from_args(args) -> Shoe:
 
 
 def run(args) -> int:
-    from .._io import PendulumCurve
-    from .._pendulum import pendulum
-
     if args.seed < 0:
         raise UserError(f"--seed must be >= 0, got {args.seed}")
     if args.noise < 0:
@@ -64,6 +62,9 @@ def run(args) -> int:
         if value <= 0:
             raise UserError(f"{option} must be > 0, got {value:g}")
     shoe = shoe_from_args(args)
+    from .._io import PendulumCurve
+    from .._pendulum import pendulum
+
     result = pendulum(shoe, args.mass, args.v0, area=args.area, save_dt=args.save_dt)
     if not bool(result.separated):
         raise UserError("the mass did not leave the shoe within the simulated window")
@@ -78,7 +79,7 @@ def run(args) -> int:
         "samples": int(len(curve.time)),
         "mass_kg": args.mass,
         "v0_m_s": args.v0,
-        "shoe": {n: float(getattr(shoe, n)) for n in Shoe.FIELDS},
+        "shoe": {n: float(getattr(shoe, n)) for n in SHOE_FIELDS},
     }
     if args.csv:
         header = ["time_s", "deformation_m"] + ([] if args.no_velocity else ["velocity_m_s"]) + ["force_N"]

@@ -5,8 +5,6 @@ from __future__ import annotations
 import sys
 import time
 
-from .._reproduce import reproduce
-
 NAME = "reproduce"
 HELP = "rerun sections 2 and 3 of Liu & Nigg (2000) and write a markdown report with figures"
 
@@ -16,6 +14,8 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from .._reproduce import reproduce
+
     start = time.perf_counter()
 
     def progress(message: str) -> None:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from .._metrics import METRIC_KEYS
-from .._sensitivity import DEFAULT_METRICS, PARAMETER_UNITS, PARAMETERS, plot_tornado, sensitivity
+from .._names import METRIC_KEYS, PARAMETER_UNITS, PARAMETERS
+from .._names import SENSITIVITY_METRICS as DEFAULT_METRICS
 from ._common import UserError, add_model_arguments, atomic_path, model_from_args, print_json
 
 NAME = "sensitivity"
@@ -44,6 +44,8 @@ def _metric_names(text: str) -> tuple[str, ...]:
 def run(args) -> int:
     names = _metric_names(args.metrics)
     body, shoe = model_from_args(args)
+    from .._sensitivity import plot_tornado, sensitivity
+
     table = sensitivity(body, shoe, v0=args.v0, metrics=names, t1=args.t1)
     if args.plot:
         fig = plot_tornado(table, title=f"Elasticities, {args.shoe} shoe, v0 = {args.v0:g} m/s")

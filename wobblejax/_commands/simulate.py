@@ -3,12 +3,9 @@
 from __future__ import annotations
 
 import csv
+import math
 
-import numpy as np
-
-from .._metrics import METRIC_KEYS, metrics
-from .._model import STATE_NAMES
-from .._simulate import simulate
+from .._names import METRIC_KEYS
 from ._common import add_model_arguments, atomic_path, model_from_args, print_json
 
 NAME = "simulate"
@@ -23,6 +20,10 @@ def add_arguments(parser) -> None:
 
 
 def write_trace(run, path) -> None:
+    import numpy as np
+
+    from .._model import STATE_NAMES
+
     states = np.asarray(run.states)
     header = ["time_s", "grf_N"] + [f"{n}_m" for n in STATE_NAMES[:4]] + [f"{n}_m_s" for n in STATE_NAMES[4:]]
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
@@ -34,6 +35,9 @@ def write_trace(run, path) -> None:
 
 def run(args) -> int:
     body, shoe = model_from_args(args)
+    from .._metrics import metrics
+    from .._simulate import simulate
+
     result = simulate(body, shoe, v0=args.v0, t1=args.t1)
     m = metrics(result)
     values = m.to_dict()
@@ -59,7 +63,7 @@ def run(args) -> int:
             ("contact time", values["contact_time_s"] * 1e3, "ms"),
         ]
         for label, value, unit in rows:
-            shown = "n/a" if np.isnan(value) else f"{value:10.2f} {unit}"
+            shown = "n/a" if math.isnan(value) else f"{value:10.2f} {unit}"
             print(f"{label:28s} {shown}")
         if not values["took_off"]:
             print(f"(no take-off within t1 = {args.t1:g} s: the GRF does not return to zero)")

@@ -4,10 +4,7 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
-from .._params import Body, Shoe, replace
-from .._sweep import GRID_NAMES, sweep_axes
+from .._names import BODY_FIELDS, GRID_NAMES, SHOE_FIELDS, check_field
 from ._common import UserError, add_model_arguments, model_from_args
 
 NAME = "sweep"
@@ -33,8 +30,14 @@ def add_arguments(parser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def parse_values(name: str, text: str) -> np.ndarray:
-    """``start:stop:count`` (inclusive, like numpy.linspace) or ``v1,v2,...``."""
+def parse_values(name: str, text: str):
+    """``start:stop:count`` (inclusive, like numpy.linspace) or ``v1,v2,...``, as a numpy array.
+
+    Grid values are rounded to 15 significant digits, so ``0.2:1.0:5`` holds 0.6, not
+    linspace's 0.6000000000000001 (the CSV then shows the numbers as the user wrote them).
+    """
+    import numpy as np
+
     text = text.strip()
     try:
         if ":" in text:
@@ -44,7 +47,7 @@ def parse_values(name: str, text: str) -> np.ndarray:
             start, stop, count = float(parts[0]), float(parts[1]), parts[2]
             if not count.strip().isdigit() or int(count) < 1:
                 raise UserError(f"{name}: count in start:stop:count must be a positive integer, got {count!r}")
-            values = np.linspace(start, stop, int(count))
+            values = np.array([float(f"{v:.15g}") for v in np.linspace(start, stop, int(count))])
         else:
             values = np.array([float(v) for v in text.split(",")])
     except ValueError:
@@ -54,8 +57,8 @@ def parse_values(name: str, text: str) -> np.ndarray:
     return values
 
 
-def parse_axes(items: list[str]) -> dict[str, np.ndarray]:
-    axes: dict[str, np.ndarray] = {}
+def parse_axes(items: list[str]) -> dict:
+    axes = {}
     for item in items:
         name, sep, text = item.partition("=")
         name = name.strip()
@@ -73,26 +76,30 @@ def _fmt(value, scale=1.0, width=10, digits=2) -> str:
     return f"{'n/a':>{width}s}" if not math.isfinite(value) else f"{value * scale:{width}.{digits}f}"
 
 
-def check_axes(axes: dict[str, np.ndarray], body, shoe) -> None:
+def check_axes(axes: dict) -> None:
     """Out-of-range grid values are a user error here (the API flags them per member instead)."""
+    import numpy as np
+
     for name, values in axes.items():
         if name in ("r_lm", "r_um"):
             if np.any(values <= 0):
                 raise UserError(f"{name} must be > 0, got {values[values <= 0][0]!r}")
-        elif name in Body.FIELDS:
-            replace(body, **{name: values})
-        elif name in Shoe.FIELDS:
-            replace(shoe, **{name: values})
+        elif name in BODY_FIELDS + SHOE_FIELDS:
+            check_field(name, values)
 
 
 def run(args) -> int:
     axes = parse_axes(args.axes)
-    body, shoe = model_from_args(args)
-    check_axes(axes, body, shoe)
+    check_axes(axes)
     if args.resume and not args.out:
         raise UserError("--resume needs --out DIR")
     if args.chunk_size is not None and args.chunk_size <= 0:
         raise UserError(f"--chunk-size must be a positive integer, got {args.chunk_size}")
+    body, shoe = model_from_args(args)
+    import numpy as np
+
+    from .._sweep import sweep_axes
+
     result = sweep_axes(
         body, shoe, axes, v0=args.v0, t1=args.t1, chunk_size=args.chunk_size,
         progress=False if args.no_progress else None, out=args.out, resume=args.resume,

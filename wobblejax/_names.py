@@ -1,0 +1,90 @@
+"""Parameter and metric names, their units and valid ranges: plain Python, importable without jax.
+
+The command line checks its input against these before it imports jax (so a bad value is refused
+at once); ``Body``, ``Shoe`` and the metrics take their names, units and checks from here.
+"""
+
+from __future__ import annotations
+
+import math
+
+GRAVITY = 9.81  # m/s^2, "g is the gravity constant" (section 2)
+
+#: Body fields (Table 1): masses (kg), springs (N/m), dampers (N s/m).
+MASSES = ("m1", "m2", "m3", "m4")
+SPRINGS = ("k1", "k2", "k3", "k4", "k5")
+DAMPERS = ("c1", "c2", "c4")
+BODY_FIELDS = MASSES + SPRINGS + DAMPERS
+BODY_UNITS = {**{n: "kg" for n in MASSES}, **{n: "N/m" for n in SPRINGS}, **{n: "N s/m" for n in DAMPERS}}
+
+#: Shoe fields (Table 2): F = A_c [a x^b + c x^d v^e]; b, d, e are exponents without units.
+SHOE_FIELDS = ("a", "b", "c", "d", "e")
+SHOE_UNITS = {"a": "N/m^b", "b": "", "c": "N s^e/m^(d+e)", "d": "", "e": ""}
+
+#: Sane range for the contact-law exponents b, d, e (dimensionless).
+EXPONENT_RANGE = (0.0, 4.0)
+
+#: Valid range of every field: (low, low_open, high): low < x (or low <= x) and x <= high.
+FIELD_RANGES = {
+    **{n: (0.0, True, math.inf) for n in MASSES},
+    **{n: (0.0, False, math.inf) for n in SPRINGS + DAMPERS},
+    "a": (0.0, False, math.inf),
+    "c": (0.0, False, math.inf),
+    "b": (EXPONENT_RANGE[0], True, EXPONENT_RANGE[1]),
+    "d": (EXPONENT_RANGE[0], False, EXPONENT_RANGE[1]),
+    "e": (EXPONENT_RANGE[0], True, EXPONENT_RANGE[1]),
+}
+
+#: Metric name -> JSON/CSV key, with its SI unit in the key.
+METRIC_KEYS = {
+    "impact_peak": "impact_peak_N",
+    "impact_time": "impact_time_s",
+    "active_peak": "active_peak_N",
+    "active_time": "active_time_s",
+    "loading_rate": "loading_rate_N_per_s",
+    "max_loading_rate": "max_loading_rate_N_per_s",
+    "contact_time": "contact_time_s",
+}
+#: SI unit of each metric.
+METRIC_UNITS = {"impact_peak": "N", "impact_time": "s", "active_peak": "N", "active_time": "s",
+                "loading_rate": "N/s", "max_loading_rate": "N/s", "contact_time": "s"}  # fmt: skip
+
+#: Metrics of ``sensitivity`` by default.
+SENSITIVITY_METRICS = ("impact_peak", "impact_time", "loading_rate", "active_peak")
+#: The 18 inputs of ``sensitivity``, in table order: 12 body fields, 5 shoe fields, v0.
+PARAMETERS = BODY_FIELDS + SHOE_FIELDS + ("v0",)
+#: Unit of each input (derivatives are in metric unit per this unit).
+PARAMETER_UNITS = {**BODY_UNITS, **SHOE_UNITS, "v0": "m/s"}
+#: What a sweep can vary: any field, v0 (m/s), r_lm = m1/m2 at constant m1 + m2, r_um = m3/m4 likewise.
+GRID_NAMES = BODY_FIELDS + SHOE_FIELDS + ("v0", "r_lm", "r_um")
+#: What ``fit_body`` can fit: any field, v0 (m/s) and the contact-area factor A_c.
+FITTABLE = BODY_FIELDS + SHOE_FIELDS + ("v0", "area")
+
+#: Pendulum test defaults (``wobblejax.pendulum``): striking mass (kg), impact velocity (m/s),
+#: sample spacing (s, 10 kHz).
+PENDULUM_MASS = 8.5
+PENDULUM_V0 = 1.0
+PENDULUM_SAVE_DT = 1e-4
+
+
+def check_range(name: str, values, unit: str, *, low: float, low_open: bool, high: float = math.inf) -> None:
+    """Raise a one-line ValueError if any of ``values`` (numbers, or a numpy array) is non-finite or
+    outside (low, high] (``[low, high]`` if not ``low_open``). Numbers need no numpy."""
+    if isinstance(values, (int, float)):
+        x = float(values)
+        shown = x if not math.isfinite(x) or (x <= low if low_open else x < low) or x > high else None
+    else:
+        import numpy as np
+
+        arr = np.asarray(values, dtype=float).ravel()
+        bad = ~np.isfinite(arr) | (arr <= low if low_open else arr < low) | (arr > high)
+        shown = float(arr[bad][0]) if bad.any() else None
+    if shown is not None:
+        rng = f"{'>' if low_open else '>='} {low:g}" + ("" if math.isinf(high) else f" and <= {high:g}")
+        raise ValueError(f"{name} must be finite and {rng}{' ' + unit if unit else ''}, got {shown:g}")
+
+
+def check_field(name: str, values) -> None:
+    """The range check of one Body or Shoe field (a one-line ValueError naming it)."""
+    low, low_open, high = FIELD_RANGES[name]
+    check_range(name, values, {**BODY_UNITS, **SHOE_UNITS}[name], low=low, low_open=low_open, high=high)
