@@ -132,7 +132,12 @@ def test_cli_bad_input_is_one_line_and_nonzero(argv, match, capsys):
 def test_cli_json_keys(capsys):
     assert main(["simulate", "--json", "--set", "m1=8.15"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == set(wj.METRIC_KEYS.values())
+    assert set(out) == set(wj.METRIC_KEYS.values()) | {"units", "inputs"}
+    assert out["units"]["impact_peak_N"] == "N" and set(out["units"]) == set(wj.METRIC_KEYS.values())
+    inputs = out["inputs"]
+    assert inputs["body"]["m1"] == 8.15 and inputs["shoe"] == {n: float(getattr(wj.Shoe.hard(), n)) for n in "abcde"}
+    assert (inputs["v0"], inputs["t1"], inputs["area"], inputs["rtol"]) == (0.6, 0.25, 2.0, 1e-7)
+    assert inputs["units"]["body"]["m1"] == "kg" and inputs["units"]["t1"] == "s" and inputs["version"]
     assert out["contact_time_s"] is None  # no take-off in 250 ms
     expected = wj.metrics(wj.simulate(wj.Body(m1=8.15), wj.Shoe.hard()))
     assert out["impact_peak_N"] == pytest.approx(float(expected.impact_peak), rel=1e-12)

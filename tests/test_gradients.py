@@ -201,9 +201,15 @@ def test_cli_json_and_tornado(tmp_path, capsys):
     png = tmp_path / "tornado.png"
     assert main(["sensitivity", "--shoe", "soft", "--set", "m1=7", "--json", "--plot", str(png)]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"impact_peak_N", "impact_time_s", "loading_rate_N_per_s", "active_peak_N", "elasticities"}
+    metrics = {"impact_peak_N", "impact_time_s", "loading_rate_N_per_s", "active_peak_N"}
+    assert set(out) == metrics | {"elasticities", "values", "units", "inputs"}
     assert list(out["impact_peak_N"]) == list(PARAMETERS)
-    assert set(out["elasticities"]) == set(out) - {"elasticities"}
+    assert set(out["elasticities"]) == set(out["values"]) == metrics
+    # every number has its unit; the inputs are the ones given
+    assert out["units"]["impact_peak_N"]["m1"] == "N/kg" and out["units"]["impact_time_s"]["k1"] == "s/(N/m)"
+    assert out["units"]["loading_rate_N_per_s"]["b"] == "N/s" and out["units"]["values"]["impact_peak_N"] == "N"
+    assert out["inputs"]["body"]["m1"] == 7.0 and out["inputs"]["shoe"]["b"] == wj.Shoe.soft().b
+    assert out["inputs"]["v0"] == 0.6 and out["inputs"]["units"]["v0"] == "m/s" and out["inputs"]["version"]
     table = sensitivity(wj.Body(m1=7.0), wj.Shoe.soft())
     assert out["impact_peak_N"]["m1"] == pytest.approx(table.derivatives["impact_peak"]["m1"], rel=1e-12)
     assert out["elasticities"]["active_peak_N"]["m4"] == pytest.approx(

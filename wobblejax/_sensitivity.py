@@ -187,9 +187,14 @@ class SensitivityTable:
         }
 
     def to_json(self) -> dict:
-        """``{"impact_peak_N": {"m1": ..., "v0": ...}, ..., "elasticities": {"impact_peak_N": {...}}}``."""
+        """``{"impact_peak_N": {"m1": ..., "v0": ...}, ..., "elasticities": {"impact_peak_N": {...}},
+        "units": {"impact_peak_N": {"m1": "N/kg", ...}, "elasticities": "1"}, "values": {...}}``."""
         out = {METRIC_KEYS[m]: dict(row) for m, row in self.derivatives.items()}
         out["elasticities"] = {METRIC_KEYS[m]: dict(row) for m, row in self.elasticities.items()}
+        out["values"] = {METRIC_KEYS[m]: v for m, v in self.values.items()}
+        out["units"] = {METRIC_KEYS[m]: {p: derivative_unit(m, p) for p in row} for m, row in self.derivatives.items()}
+        out["units"]["elasticities"] = "1 (d ln metric / d ln parameter; for b, d, e it depends on the unit of x1, m)"
+        out["units"]["values"] = {METRIC_KEYS[m]: METRIC_UNITS[m] for m in self.values}
         return out
 
     def __repr__(self) -> str:
@@ -197,6 +202,14 @@ class SensitivityTable:
         for p in PARAMETERS:
             lines.append(f"{p:10s}" + "".join(f"{self.elasticities[m][p]:24.4g}" for m in self.derivatives))
         return "SensitivityTable (elasticities)\n" + "\n".join(lines)
+
+
+def derivative_unit(metric: str, parameter: str) -> str:
+    """The unit of d metric / d parameter, e.g. ``N/kg``, ``s/(N/m)``, ``N`` (per exponent)."""
+    top, below = METRIC_UNITS[metric], PARAMETER_UNITS[parameter]
+    if not below:
+        return top
+    return f"{top}/{below}" if " " not in below and "/" not in below and "^" not in below else f"{top}/({below})"
 
 
 def _elasticity(derivative: float, parameter: float, value: float) -> float:

@@ -39,6 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
         module = importlib.import_module(path)
         command = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(command)
+        if not any("--no-progress" in action.option_strings for action in command._actions):
+            command.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
         command.set_defaults(_run=module.run)
     return parser
 

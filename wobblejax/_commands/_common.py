@@ -33,6 +33,13 @@ def add_model_arguments(parser: argparse.ArgumentParser, *, v0: bool = True, t1:
         parser.add_argument("--t1", type=finite_float("--t1"), default=0.25, help="simulated time, s (0.25)")
 
 
+def busy(args, what: str):
+    """A progress line on stderr while ``what`` runs longer than 2 s (not with --no-progress)."""
+    from .._progress import waiting
+
+    return waiting(f"wobblejax {args.command}: {what}", enabled=not getattr(args, "no_progress", False))
+
+
 def finite_float(option: str):
     """An argparse type: a finite float, with an error naming the option."""
 
@@ -97,6 +104,38 @@ def model_from_args(args):
     shoe_values.update({n: v for n, v in changes.items() if n in Shoe.FIELDS})
     body = Body(**{n: v for n, v in changes.items() if n in Body.FIELDS})
     return body, Shoe(**shoe_values)
+
+
+def inputs_record(body=None, shoe=None, **values) -> dict:
+    """What a --json output was computed from, with the package version and the units of every
+    number: ``{"body": {...}, "shoe": {...}, **values, "version": ..., "units": {...}}``.
+
+    ``values`` are named ``name`` or ``name__unit`` (e.g. ``v0__m/s``): the unit goes to "units".
+    """
+    from .. import __version__
+
+    out, units = {}, {}
+    if body is not None:
+        out["body"] = {n: float(getattr(body, n)) for n in BODY_FIELDS}
+        units["body"] = dict(BODY_UNITS)
+    if shoe is not None:
+        out["shoe"] = {n: float(getattr(shoe, n)) for n in SHOE_FIELDS}
+        units["shoe"] = dict(SHOE_UNITS)
+    for key, value in values.items():
+        name, _, unit = key.partition("__")
+        out[name] = value
+        units[name] = unit
+    out["version"] = __version__
+    out["units"] = units
+    return out
+
+
+def solve_inputs(body, shoe, args) -> dict:
+    """``inputs_record`` of one running simulation: body, shoe, v0, t1, area and simulate's tolerances."""
+    from .._simulate import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_SAVE_DT
+
+    solver = {"rtol": DEFAULT_RTOL, "atol": DEFAULT_ATOL, "save_dt__s": DEFAULT_SAVE_DT}
+    return inputs_record(body, shoe, **{"v0__m/s": args.v0, "t1__s": args.t1, "area": 2.0}, **solver)
 
 
 def json_safe(value):

@@ -10,7 +10,7 @@ import math
 import sys
 
 from .._names import FITTABLE
-from ._common import UserError, add_model_arguments, atomic_path, finite_float, model_from_args, print_json
+from ._common import UserError, add_model_arguments, atomic_path, busy, finite_float, model_from_args, print_json
 
 NAME = "fit-body"
 HELP = (
@@ -101,7 +101,8 @@ def run(args) -> int:
     ts, force = _read(args)
     from .._identify import UNITS, fit_body
 
-    fit = fit_body(ts, force, shoe, free=free, body=body, v0=args.v0, fit_v0=args.fit_v0, starts=args.starts)
+    with busy(args, f"fitting from {args.starts} start(s), one after another (a first run also compiles)"):
+        fit = fit_body(ts, force, shoe, free=free, body=body, v0=args.v0, fit_v0=args.fit_v0, starts=args.starts)
     if args.plot:
         shown = ", ".join(f"{n} = {fit.values[n]:.4g} {UNITS[n]}".rstrip() for n in fit.names)
         plot_fit(fit, args.plot, f"fit-body {args.file} ({args.shoe} shoe)\n{shown}")

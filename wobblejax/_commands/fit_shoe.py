@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 
-from ._common import UserError, atomic_path, finite_float, parse_assignments, print_json
+from ._common import UserError, atomic_path, busy, finite_float, inputs_record, parse_assignments, print_json
 
 NAME = "fit-shoe"
 HELP = "fit the shoe parameters a-e to pendulum force-deformation curves (CSV); exit 1 if not converged"
@@ -72,10 +72,11 @@ def run(args) -> int:
     if start:
         impacts = [c.impact(args.mass)[0] for c in curves]
         init = {**initial_shoe_guess(curves, args.mass, impacts), **start}
-    result = fit_shoe(
-        curves, args.mass, init, free=free, fit_v0=args.fit_v0, area=args.area, starts=args.starts,
-        seed=args.seed, method=args.method, max_iter=args.max_iter,
-    )  # fmt: skip
+    with busy(args, f"fitting from {args.starts} start(s), one after another (a first run also compiles)"):
+        result = fit_shoe(
+            curves, args.mass, init, free=free, fit_v0=args.fit_v0, area=args.area, starts=args.starts,
+            seed=args.seed, method=args.method, max_iter=args.max_iter,
+        )  # fmt: skip
     out = result.to_dict()
     if args.plot:
         from .._plot_pendulum import plot_shoe_fit
@@ -84,7 +85,11 @@ def run(args) -> int:
         with atomic_path(args.plot) as tmp:
             fig.savefig(tmp, dpi=130, format="png")
     if args.json:
-        print_json(out)
+        inputs = {"files": list(args.files), "mass__kg": args.mass, "area": args.area, "fixed": fixed,
+                  "start": start, "fit_v0": args.fit_v0, "starts": args.starts, "seed": args.seed,
+                  "method": args.method, "max_iter": args.max_iter}  # fmt: skip
+        units = {**{n: UNITS[n] for n in FIELDS}, "rmse_N": "N", "wall_time_s": "s"}
+        print_json({**out, "units": units, "inputs": inputs_record(**inputs)})
     else:
         res = result.result
         print(f"{'':4s}{'value':>12s}   {'95% interval':^27s}")

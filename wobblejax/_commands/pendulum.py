@@ -5,7 +5,17 @@ from __future__ import annotations
 import csv
 
 from .._names import PENDULUM_MASS, PENDULUM_SAVE_DT, PENDULUM_V0, SHOE_FIELDS
-from ._common import UserError, atomic_path, check_changes, field_list, finite_float, parse_assignments, print_json
+from ._common import (
+    UserError,
+    atomic_path,
+    busy,
+    check_changes,
+    field_list,
+    finite_float,
+    inputs_record,
+    parse_assignments,
+    print_json,
+)
 
 NAME = "pendulum"
 HELP = "simulate a pendulum impact test on a shoe (force-deformation curve, as in Table 2's source)"
@@ -65,7 +75,8 @@ def run(args) -> int:
     from .._io import PendulumCurve
     from .._pendulum import pendulum
 
-    result = pendulum(shoe, args.mass, args.v0, area=args.area, save_dt=args.save_dt)
+    with busy(args, "solving (a first run also compiles)"):
+        result = pendulum(shoe, args.mass, args.v0, area=args.area, save_dt=args.save_dt)
     if not bool(result.separated):
         raise UserError("the mass did not leave the shoe within the simulated window")
     curve = PendulumCurve.from_run(result, noise=args.noise, seed=args.seed)
@@ -104,7 +115,9 @@ def run(args) -> int:
         with atomic_path(args.plot) as tmp:
             fig.savefig(tmp, dpi=130, format="png")
     if args.json:
-        print_json(summary)
+        inputs = {"mass__kg": args.mass, "v0__m/s": args.v0, "area": args.area, "save_dt__s": args.save_dt,
+                  "noise__fraction of the peak force": args.noise, "seed": args.seed}  # fmt: skip
+        print_json({**summary, "inputs": inputs_record(None, shoe, **inputs)})
     else:
         rows = [
             ("peak force", summary["peak_force_N"], "N"),

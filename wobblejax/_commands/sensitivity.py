@@ -6,7 +6,7 @@ import math
 
 from .._names import METRIC_KEYS, PARAMETER_UNITS, PARAMETERS
 from .._names import SENSITIVITY_METRICS as DEFAULT_METRICS
-from ._common import UserError, add_model_arguments, atomic_path, model_from_args, print_json
+from ._common import UserError, add_model_arguments, atomic_path, busy, model_from_args, print_json, solve_inputs
 
 NAME = "sensitivity"
 HELP = "derivatives and elasticities of impact/active peaks etc. w.r.t. every body, shoe parameter and v0"
@@ -46,13 +46,16 @@ def run(args) -> int:
     body, shoe = model_from_args(args)
     from .._sensitivity import plot_tornado, sensitivity
 
-    table = sensitivity(body, shoe, v0=args.v0, metrics=names, t1=args.t1)
+    with busy(args, "derivatives along one solve (a first run also compiles)"):
+        table = sensitivity(body, shoe, v0=args.v0, metrics=names, t1=args.t1)
     if args.plot:
         fig = plot_tornado(table, title=f"Elasticities, {args.shoe} shoe, v0 = {args.v0:g} m/s")
         with atomic_path(args.plot) as tmp:
             fig.savefig(tmp, dpi=130, format="png")
     if args.json:
-        print_json(table.to_json())
+        out = table.to_json()
+        out["inputs"] = solve_inputs(body, shoe, args)
+        print_json(out)
         return 0
     missing = [METRIC_KEYS[m] for m, v in table.values.items() if not math.isfinite(v)]
     print("elasticity d ln(metric)/d ln(parameter); derivative in SI per parameter unit")

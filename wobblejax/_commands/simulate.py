@@ -6,7 +6,7 @@ import csv
 import math
 
 from .._names import METRIC_KEYS
-from ._common import add_model_arguments, atomic_path, model_from_args, print_json
+from ._common import add_model_arguments, atomic_path, busy, model_from_args, print_json, solve_inputs
 
 NAME = "simulate"
 HELP = "simulate one heel strike and print its impact and active peaks"
@@ -38,9 +38,9 @@ def run(args) -> int:
     from .._metrics import metrics
     from .._simulate import simulate
 
-    result = simulate(body, shoe, v0=args.v0, t1=args.t1)
-    m = metrics(result)
-    values = m.to_dict()
+    with busy(args, "solving (a first run also compiles)"):
+        result = simulate(body, shoe, v0=args.v0, t1=args.t1)
+        values = metrics(result).to_dict()
     if args.csv:
         write_trace(result, args.csv)
     if args.plot:
@@ -51,7 +51,12 @@ def run(args) -> int:
         with atomic_path(args.plot) as tmp:
             fig.savefig(tmp, dpi=130, format="png")
     if args.json:
-        print_json({key: values[key] for key in METRIC_KEYS.values()})
+        from .._names import METRIC_UNITS
+
+        out = {key: values[key] for key in METRIC_KEYS.values()}
+        out["units"] = {METRIC_KEYS[m]: METRIC_UNITS[m] for m in METRIC_KEYS}
+        out["inputs"] = solve_inputs(body, shoe, args)
+        print_json(out)
     else:
         rows = [
             ("impact peak", values["impact_peak_N"], "N"),
