@@ -58,10 +58,11 @@ def plot_shoe_fit(shoe_fit, *, title: str = ""):
         t = (np.asarray(curve.time) - shoe_fit.t_contact[k]) * 1e3
         fm = np.asarray(model.force)
         label = f"v0 = {shoe_fit.v0[k]:.3g} m/s"
-        ax_x.plot(x, curve.force, ".", color=color, ms=2.5, alpha=0.6)
-        ax_x.plot(np.asarray(model.deformation) * 1e3, fm, color=color, lw=1.5, label=label)
-        ax_t.plot(t, curve.force, ".", color=color, ms=2.5, alpha=0.6)
-        ax_t.plot(t, fm, color=color, lw=1.5, label=label)
+        # data in grey dots drawn over the fitted lines, so the fit never hides them
+        ax_x.plot(np.asarray(model.deformation) * 1e3, fm, color=color, lw=1.5, label=label, zorder=2)
+        ax_x.plot(x, curve.force, ".", color="0.25", ms=2.5, alpha=0.7, zorder=3)
+        ax_t.plot(t, fm, color=color, lw=1.5, label=label, zorder=2)
+        ax_t.plot(t, curve.force, ".", color="0.25", ms=2.5, alpha=0.7, zorder=3)
         res_x.plot(x, fm - curve.force, ".", color=color, ms=2)
         res_t.plot(t, fm - curve.force, ".", color=color, ms=2)
     ax_x.set_ylabel("force (N)")
@@ -72,11 +73,11 @@ def plot_shoe_fit(shoe_fit, *, title: str = ""):
     res_t.set_xlabel("time since first contact (ms)")
     for ax in axes.flat:
         ax.grid(alpha=0.3)
-    ax_t.legend(fontsize=8, frameon=False, title="dots: data, lines: fit", title_fontsize=8)
+    ax_t.legend(fontsize=8, frameon=False, title="grey dots: data, lines: fit", title_fontsize=8)
     s = shoe_fit.shoe
     summary = (
-        f"a = {float(s.a):.4g}, b = {float(s.b):.4g}, c = {float(s.c):.4g}, d = {float(s.d):.4g}, "
-        f"e = {float(s.e):.4g}; RMS residual {shoe_fit.result.rmse:.3g} N"
+        f"a = {float(s.a):.4g} N/m^b, b = {float(s.b):.4g}, c = {float(s.c):.4g} N s^e/m^(d+e), "
+        f"d = {float(s.d):.4g}, e = {float(s.e):.4g}; RMS residual {shoe_fit.result.rmse:.3g} N"
     )
     fig.suptitle(f"{title}\n{summary}" if title else summary, fontsize=10)
     return fig

@@ -434,6 +434,15 @@ _METRIC_LABELS = {
 }
 
 
+def _owned(parameter: str) -> str:
+    """A tornado label naming who owns the parameter: ``body k1``, ``shoe c``, ``shoe b*``, ``v0``."""
+    if parameter in Body.FIELDS:
+        return f"body {parameter}"
+    if parameter in Shoe.FIELDS:
+        return f"shoe {parameter}" + ("*" if parameter in ("b", "d", "e") else "")
+    return parameter
+
+
 def plot_tornado(table: SensitivityTable, *, metrics: Sequence[str] | None = None, top: int = 18, title: str = ""):
     """Tornado chart of the elasticities (d ln metric / d ln parameter), one panel per metric.
 
@@ -451,7 +460,7 @@ def plot_tornado(table: SensitivityTable, *, metrics: Sequence[str] | None = Non
         vals = [row[p] for p in order]
         colors = ["C3" if v > 0 else "C0" for v in vals]
         ax.barh(range(len(order)), vals, color=colors)
-        ax.set_yticks(range(len(order)), order, fontsize=8)
+        ax.set_yticks(range(len(order)), [_owned(p) for p in order], fontsize=8)
         ax.axvline(0.0, color="k", lw=0.8)
         ax.set_xlabel("elasticity  d ln(metric) / d ln(parameter)", fontsize=8)
         value = table.values[m]
@@ -465,6 +474,7 @@ def plot_tornado(table: SensitivityTable, *, metrics: Sequence[str] | None = Non
         ax.set_title(f"{_METRIC_LABELS[m]} ({shown})", fontsize=9)
         ax.grid(axis="x", alpha=0.3)
         ax.tick_params(axis="x", labelsize=8)
-    note = "+1% in a parameter changes the metric by (elasticity)%; red: metric rises, blue: metric falls"
+    note = ("+1% in a parameter changes the metric by (elasticity)%; red: metric rises, blue: metric falls\n"
+            "* exponents b, d, e: their elasticities depend on the unit of x1 (here m), since x^b = (x/1 m)^b")  # fmt: skip
     fig.suptitle(f"{title or 'Local sensitivity'}\n{note}", fontsize=9)
     return fig
