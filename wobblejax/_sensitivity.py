@@ -30,18 +30,20 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._metrics import METRIC_KEYS, metrics
+from ._names import METRIC_UNITS, PARAMETERS
+from ._names import PARAMETER_UNITS as PARAMETER_UNITS
+from ._names import SENSITIVITY_METRICS as DEFAULT_METRICS
 from ._params import Body, Shoe
-from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, DEFAULT_SAVE_DT, _check_scalar, simulate
+from ._simulate import (
+    DEFAULT_ATOL,
+    DEFAULT_MAX_STEPS,
+    DEFAULT_RTOL,
+    DEFAULT_SAVE_DT,
+    _check_scalar,
+    raise_on_failure,
+    simulate,
+)
 
-#: The 18 inputs, in table order: 12 body fields (Table 1), 5 shoe fields (Table 2), v0.
-PARAMETERS: tuple[str, ...] = Body.FIELDS + Shoe.FIELDS + ("v0",)
-#: Unit of each input (derivatives are in metric unit per this unit).
-PARAMETER_UNITS: dict[str, str] = {**Body.UNITS, **Shoe.UNITS, "v0": "m/s"}
-#: Metrics of ``sensitivity`` by default.
-DEFAULT_METRICS = ("impact_peak", "impact_time", "loading_rate", "active_peak")
-#: SI unit of each metric.
-METRIC_UNITS = {"impact_peak": "N", "impact_time": "s", "active_peak": "N", "active_time": "s",
-                "loading_rate": "N/s", "max_loading_rate": "N/s", "contact_time": "s"}  # fmt: skip
 #: Metrics that can be differentiated (the flags are booleans).
 DIFFERENTIABLE = tuple(METRIC_KEYS)
 
@@ -81,40 +83,48 @@ def _check_metrics(names: Sequence[str]) -> tuple[str, ...]:
     return names
 
 
-def _metric_vector(body, shoe, v0, names, area, rtol, atol, *, t1, save_dt, max_steps, adjoint, throw=True):
+def _metric_vector(body, shoe, v0, names, area, rtol, atol, *, t1, save_dt, max_steps, adjoint):
+    """The metrics ``names`` of one solve (NaN where it failed), and its status."""
     run = simulate(body, shoe, v0=v0, t1=t1, area=area, save_dt=save_dt, rtol=rtol, atol=atol,
-                   max_steps=max_steps, adjoint=adjoint, throw=throw)  # fmt: skip
+                   max_steps=max_steps, adjoint=adjoint, throw=False)  # fmt: skip
     m = metrics(run)
-    return jnp.stack([getattr(m, n) for n in names])
+    return jnp.stack([getattr(m, n) for n in names]), run.status
 
 
 @eqx.filter_jit
 def _jacobian_forward(body, shoe, v0, area, rtol, atol, names, t1, save_dt, max_steps):
     def f(body, shoe, v0):
-        out = _metric_vector(body, shoe, v0, names, area, rtol, atol, t1=t1, save_dt=save_dt,
-                             max_steps=max_steps, adjoint=diffrax.ForwardMode())  # fmt: skip
-        return out, out
+        out, status = _metric_vector(body, shoe, v0, names, area, rtol, atol, t1=t1, save_dt=save_dt,
+                                     max_steps=max_steps, adjoint=diffrax.ForwardMode())  # fmt: skip
+        return out, (out, status)
 
-    (d_body, d_shoe, d_v0), values = jax.jacfwd(f, argnums=(0, 1, 2), has_aux=True)(body, shoe, v0)
-    return values, d_body, d_shoe, d_v0
+    (d_body, d_shoe, d_v0), (values, status) = jax.jacfwd(f, argnums=(0, 1, 2), has_aux=True)(body, shoe, v0)
+    return values, d_body, d_shoe, d_v0, status
 
 
 @eqx.filter_jit
 def _gradient_forward(body, shoe, v0, area, rtol, atol, name, t1, save_dt, max_steps):
-    values, d_body, d_shoe, d_v0 = _jacobian_forward(body, shoe, v0, area, rtol, atol, (name,), t1, save_dt, max_steps)
+    values, d_body, d_shoe, d_v0, status = _jacobian_forward(body, shoe, v0, area, rtol, atol, (name,), t1, save_dt,
+                                                             max_steps)  # fmt: skip
     first = lambda x: x[..., 0]  # noqa: E731  (the one metric's row)
-    return first(values), jax.tree_util.tree_map(first, d_body), jax.tree_util.tree_map(first, d_shoe), first(d_v0)
+    out = first(values), jax.tree_util.tree_map(first, d_body), jax.tree_util.tree_map(first, d_shoe), first(d_v0)
+    return out, status
 
 
 @eqx.filter_jit
 def _gradient_reverse(body, shoe, v0, area, rtol, atol, name, t1, save_dt, max_steps):
     def f(body, shoe, v0):
-        out = _metric_vector(body, shoe, v0, (name,), area, rtol, atol, t1=t1, save_dt=save_dt,
-                             max_steps=max_steps, adjoint=diffrax.RecursiveCheckpointAdjoint())[0]  # fmt: skip
-        return out, out
+        out, status = _metric_vector(body, shoe, v0, (name,), area, rtol, atol, t1=t1, save_dt=save_dt,
+                                     max_steps=max_steps, adjoint=diffrax.RecursiveCheckpointAdjoint())  # fmt: skip
+        return out[0], (out[0], status)
 
-    (d_body, d_shoe, d_v0), value = jax.grad(f, argnums=(0, 1, 2), has_aux=True)(body, shoe, v0)
-    return value, d_body, d_shoe, d_v0
+    (d_body, d_shoe, d_v0), (value, status) = jax.grad(f, argnums=(0, 1, 2), has_aux=True)(body, shoe, v0)
+    return (value, d_body, d_shoe, d_v0), status
+
+
+def _solve_messages(max_steps: int) -> dict[int, str]:
+    return {1: "invalid input: a parameter or v0 is out of range",
+            2: f"maximum number of solver steps reached (max_steps={max_steps})"}  # fmt: skip
 
 
 def _arrays(v0, area, rtol, atol):
@@ -149,11 +159,11 @@ def gradient(
     """
     (name,) = _check_metrics(metric)
     arrays = _arrays(v0, area, rtol, atol)
-    if mode == "reverse":
-        return _gradient_reverse(body, shoe, *arrays, name, t1, save_dt, max_steps)
-    if mode != "forward":
+    if mode not in ("forward", "reverse"):
         raise ValueError(f"mode must be 'forward' or 'reverse', got {mode!r}")
-    return _gradient_forward(body, shoe, *arrays, name, t1, save_dt, max_steps)
+    program = _gradient_reverse if mode == "reverse" else _gradient_forward
+    out, status = program(body, shoe, *arrays, name, t1, save_dt, max_steps)
+    return raise_on_failure(out, status, _solve_messages(max_steps))
 
 
 class SensitivityTable:
@@ -177,9 +187,14 @@ class SensitivityTable:
         }
 
     def to_json(self) -> dict:
-        """``{"impact_peak_N": {"m1": ..., "v0": ...}, ..., "elasticities": {"impact_peak_N": {...}}}``."""
+        """``{"impact_peak_N": {"m1": ..., "v0": ...}, ..., "elasticities": {"impact_peak_N": {...}},
+        "units": {"impact_peak_N": {"m1": "N/kg", ...}, "elasticities": "1"}, "values": {...}}``."""
         out = {METRIC_KEYS[m]: dict(row) for m, row in self.derivatives.items()}
         out["elasticities"] = {METRIC_KEYS[m]: dict(row) for m, row in self.elasticities.items()}
+        out["values"] = {METRIC_KEYS[m]: v for m, v in self.values.items()}
+        out["units"] = {METRIC_KEYS[m]: {p: derivative_unit(m, p) for p in row} for m, row in self.derivatives.items()}
+        out["units"]["elasticities"] = "1 (d ln metric / d ln parameter; for b, d, e it depends on the unit of x1, m)"
+        out["units"]["values"] = {METRIC_KEYS[m]: METRIC_UNITS[m] for m in self.values}
         return out
 
     def __repr__(self) -> str:
@@ -187,6 +202,14 @@ class SensitivityTable:
         for p in PARAMETERS:
             lines.append(f"{p:10s}" + "".join(f"{self.elasticities[m][p]:24.4g}" for m in self.derivatives))
         return "SensitivityTable (elasticities)\n" + "\n".join(lines)
+
+
+def derivative_unit(metric: str, parameter: str) -> str:
+    """The unit of d metric / d parameter, e.g. ``N/kg``, ``s/(N/m)``, ``N`` (per exponent)."""
+    top, below = METRIC_UNITS[metric], PARAMETER_UNITS[parameter]
+    if not below:
+        return top
+    return f"{top}/{below}" if " " not in below and "/" not in below and "^" not in below else f"{top}/({below})"
 
 
 def _elasticity(derivative: float, parameter: float, value: float) -> float:
@@ -217,8 +240,8 @@ def sensitivity(
     derivatives.
     """
     names = _check_metrics(metrics)
-    values, d_body, d_shoe, d_v0 = _jacobian_forward(body, shoe, *_arrays(v0, area, rtol, atol), names, t1, save_dt,
-                                                     max_steps)  # fmt: skip
+    *out, status = _jacobian_forward(body, shoe, *_arrays(v0, area, rtol, atol), names, t1, save_dt, max_steps)
+    values, d_body, d_shoe, d_v0 = raise_on_failure(out, status, _solve_messages(max_steps))
     columns = {n: np.asarray(getattr(d_body, n)) for n in Body.FIELDS}
     columns.update({n: np.asarray(getattr(d_shoe, n)) for n in Shoe.FIELDS})
     columns["v0"] = np.asarray(d_v0)
@@ -391,6 +414,15 @@ _METRIC_LABELS = {
 }
 
 
+def _owned(parameter: str) -> str:
+    """A tornado label naming who owns the parameter: ``body k1``, ``shoe c``, ``shoe b*``, ``v0``."""
+    if parameter in Body.FIELDS:
+        return f"body {parameter}"
+    if parameter in Shoe.FIELDS:
+        return f"shoe {parameter}" + ("*" if parameter in ("b", "d", "e") else "")
+    return parameter
+
+
 def plot_tornado(table: SensitivityTable, *, metrics: Sequence[str] | None = None, top: int = 18, title: str = ""):
     """Tornado chart of the elasticities (d ln metric / d ln parameter), one panel per metric.
 
@@ -408,7 +440,7 @@ def plot_tornado(table: SensitivityTable, *, metrics: Sequence[str] | None = Non
         vals = [row[p] for p in order]
         colors = ["C3" if v > 0 else "C0" for v in vals]
         ax.barh(range(len(order)), vals, color=colors)
-        ax.set_yticks(range(len(order)), order, fontsize=8)
+        ax.set_yticks(range(len(order)), [_owned(p) for p in order], fontsize=8)
         ax.axvline(0.0, color="k", lw=0.8)
         ax.set_xlabel("elasticity  d ln(metric) / d ln(parameter)", fontsize=8)
         value = table.values[m]
@@ -422,6 +454,7 @@ def plot_tornado(table: SensitivityTable, *, metrics: Sequence[str] | None = Non
         ax.set_title(f"{_METRIC_LABELS[m]} ({shown})", fontsize=9)
         ax.grid(axis="x", alpha=0.3)
         ax.tick_params(axis="x", labelsize=8)
-    note = "+1% in a parameter changes the metric by (elasticity)%; red: metric rises, blue: metric falls"
+    note = ("+1% in a parameter changes the metric by (elasticity)%; red: metric rises, blue: metric falls\n"
+            "* exponents b, d, e: their elasticities depend on the unit of x1 (here m), since x^b = (x/1 m)^b")  # fmt: skip
     fig.suptitle(f"{title or 'Local sensitivity'}\n{note}", fontsize=9)
     return fig

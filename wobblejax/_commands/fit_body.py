@@ -9,14 +9,12 @@ from __future__ import annotations
 import math
 import sys
 
-import numpy as np
-
-from .._identify import FITTABLE, UNITS, fit_body
-from .._params import Body
+from .._names import FITTABLE
 from ._common import (
     UserError,
     add_model_arguments,
     atomic_path,
+    busy,
     finite_float,
     model_from_args,
     parse_assignments,
@@ -74,6 +72,8 @@ def _read(args):
     from .._io import read_grf_csv
 
     curve = read_grf_csv(path, body_mass=args.body_mass)
+    import numpy as np
+
     ts, force = np.asarray(curve.time, float), np.asarray(curve.force, float)
     if args.threshold is not None:
         from .._c3d import trim_to_contact
@@ -121,6 +121,8 @@ def _parse_stances(text: str):
 def run_stances(args, free) -> int:
     from .._fit_stances import DEFAULT_FREE, fit_stances
     from .._forceplate import read_force_plate
+    from .._identify import UNITS
+    from .._params import Body
     from .._stances import stances
 
     if args.mass is not None and not args.mass > 0:
@@ -208,7 +210,10 @@ def run(args) -> int:
         raise UserError(f"--threshold must be >= 0 N, got {args.threshold:g}")
     body, shoe = model_from_args(args)
     ts, force = _read(args)
-    fit = fit_body(ts, force, shoe, free=free, body=body, v0=args.v0, fit_v0=args.fit_v0, starts=args.starts)
+    from .._identify import UNITS, fit_body
+
+    with busy(args, f"fitting from {args.starts} start(s), one after another (a first run also compiles)"):
+        fit = fit_body(ts, force, shoe, free=free, body=body, v0=args.v0, fit_v0=args.fit_v0, starts=args.starts)
     if args.plot:
         shown = ", ".join(f"{n} = {fit.values[n]:.4g} {UNITS[n]}".rstrip() for n in fit.names)
         plot_fit(fit, args.plot, f"fit-body {args.file} ({args.shoe} shoe)\n{shown}")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 
-from ._common import UserError, atomic_path, finite_float, parse_assignments, print_json
+from ._common import UserError, atomic_path, busy, finite_float, inputs_record, parse_assignments, print_json
 
 NAME = "fit-shoe"
 HELP = "fit the shoe parameters a-e to pendulum force-deformation curves (CSV); exit 1 if not converged"
@@ -36,15 +36,14 @@ def add_arguments(parser) -> None:
     parser.add_argument("--fit-v0", action="store_true", help="also fit each curve's impact velocity")
     parser.add_argument("--starts", type=int, default=4, help="number of starts (4)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the extra starts (0)")
-    parser.add_argument("--method", choices=("lm", "lbfgs"), default="lm", help="optimiser (lm: Levenberg-Marquardt)")
+    parser.add_argument("--method", choices=("lm", "lbfgs"), default="lm", help="optimiser: lm (Levenberg-Marquardt, the default) or lbfgs")
     parser.add_argument("--max-iter", type=int, default=100, help="iteration limit per start (100)")
     parser.add_argument("--json", action="store_true", help="print the fit as one JSON object")
     parser.add_argument("--plot", metavar="PNG", help="write data against the fitted curves")
 
 
 def run(args) -> int:
-    from .._fit import fit_shoe, initial_shoe_guess
-    from .._io import read_pendulum_csv
+    from .._io import read_pendulum_csv  # numpy only: a bad file is refused before jax is imported
 
     if args.seed < 0:
         raise UserError(f"--seed must be >= 0, got {args.seed}")
@@ -67,23 +66,30 @@ def run(args) -> int:
     if not free:
         raise UserError("--fix: nothing left to fit")
     curves = [read_pendulum_csv(path) for path in args.files]
+    from .._fit import fit_shoe, initial_shoe_guess
+
     init = None
     if start:
         impacts = [c.impact(args.mass)[0] for c in curves]
         init = {**initial_shoe_guess(curves, args.mass, impacts), **start}
-    result = fit_shoe(
-        curves, args.mass, init, free=free, fit_v0=args.fit_v0, area=args.area, starts=args.starts,
-        seed=args.seed, method=args.method, max_iter=args.max_iter,
-    )  # fmt: skip
+    with busy(args, f"fitting from {args.starts} start(s), one after another (a first run also compiles)"):
+        result = fit_shoe(
+            curves, args.mass, init, free=free, fit_v0=args.fit_v0, area=args.area, starts=args.starts,
+            seed=args.seed, method=args.method, max_iter=args.max_iter,
+        )  # fmt: skip
     out = result.to_dict()
     if args.plot:
         from .._plot_pendulum import plot_shoe_fit
 
-        fig = plot_shoe_fit(result, title=f"Shoe fit to {len(curves)} pendulum curve(s), M = {args.mass:g} kg")
+        fig = plot_shoe_fit(result, title=f"Shoe fit to {len(curves)} pendulum curve{'s' if len(curves) > 1 else ''}, M = {args.mass:g} kg")
         with atomic_path(args.plot) as tmp:
             fig.savefig(tmp, dpi=130, format="png")
     if args.json:
-        print_json(out)
+        inputs = {"files": list(args.files), "mass__kg": args.mass, "area": args.area, "fixed": fixed,
+                  "start": start, "fit_v0": args.fit_v0, "starts": args.starts, "seed": args.seed,
+                  "method": args.method, "max_iter": args.max_iter}  # fmt: skip
+        units = {**{n: UNITS[n] for n in FIELDS}, "rmse_N": "N", "wall_time_s": "s"}
+        print_json({**out, "units": units, "inputs": inputs_record(**inputs)})
     else:
         res = result.result
         print(f"{'':4s}{'value':>12s}   {'95% interval':^27s}")

@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from .._metrics import METRIC_KEYS
+from .._names import METRIC_KEYS
 from ._common import atomic_path, print_json
 from ._forceplate_args import add_reader_arguments, read_stances
 
