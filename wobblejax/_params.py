@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._names import BODY_UNITS, DAMPERS, MASSES, SHOE_FIELDS, SHOE_UNITS, SPRINGS, check_field
+from ._names import BODY_UNITS, DAMPERS, MASSES, SHOE_FIELDS, SHOE_UNITS, SPRINGS, check_field, check_range
 from ._names import EXPONENT_RANGE as EXPONENT_RANGE
 from ._names import GRAVITY as GRAVITY
 
@@ -110,7 +110,7 @@ class Body(eqx.Module):
         (Liu & Nigg 2000 give no rule to scale them). ``changes`` set fields directly, e.g. measured
         segment masses ``Body.for_mass(69, m1=5.9)``; ``Body(m1=..., m2=..., m3=..., m4=...)`` gives all
         four without scaling."""
-        _check("mass", _as_float("mass", mass), "kg", low=0.0, low_open=True)
+        check_range("mass", float(_as_float("mass", mass)), "kg", low=0.0, low_open=True)
         table = cls()
         scale = float(mass) / float(table.total_mass)
         values = {n: float(getattr(table, n)) * (scale if n in cls.MASSES else 1.0) for n in cls.FIELDS}
