@@ -358,11 +358,19 @@ def _fingerprint(members: dict[str, np.ndarray], settings: dict, chunk_size: int
 
 
 class _Store:
-    """``out/manifest.json`` + ``out/chunk_NNNNNN.npz``; only process 0 writes."""
+    """``out/manifest.json`` + ``out/chunk_NNNNNN.npz``; only process 0 writes.
+
+    The writer holds an exclusive lock on ``out/.lock`` (``flock``, released by the kernel when the
+    process ends, even by SIGKILL) from the check of the manifest until the sweep ends, so two sweeps
+    never share a folder: the second is refused. Every chunk file carries the sweep's fingerprint and
+    is checked on load; a damaged or foreign chunk is computed again, with a warning.
+    """
 
     def __init__(self, out, fingerprint: str, n: int, chunk_size: int, resume: bool):
         self.dir = Path(out)
+        self.fingerprint = fingerprint
         self.writer = jax.process_index() == 0
+        self._lock = None
         if jax.process_count() == 1:
             self._open(fingerprint, n, chunk_size, resume)
             return
@@ -381,47 +389,99 @@ class _Store:
         if failed:
             raise ValueError(f"{self.dir}: refused by process 0 (see its error)")
 
+    def _claim(self) -> None:
+        """Take the folder's lock, or refuse: another sweep is running on it."""
+        import fcntl
+        import os
+
+        fd = os.open(self.dir / ".lock", os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise ValueError(
+                f"{self.dir} is in use by another running sweep; wait for it to finish or use a new directory"
+            ) from None
+        self._lock = fd
+
+    def close(self) -> None:
+        """Release the folder (the end of the sweep)."""
+        import os
+
+        if self._lock is not None:
+            os.close(self._lock)  # closing the descriptor releases the flock
+            self._lock = None
+
     def _open(self, fingerprint: str, n: int, chunk_size: int, resume: bool) -> None:
         manifest = self.dir / "manifest.json"
         info = {"format": _FORMAT, "fingerprint": fingerprint, "members": n, "chunk_size": chunk_size}
         if self.dir.exists() and not self.dir.is_dir():
             raise ValueError(f"{self.dir} exists and is not a directory (out=, CLI --out)")
-        if manifest.exists():
-            try:
-                old = json.loads(manifest.read_text())
-            except (OSError, json.JSONDecodeError):
-                raise ValueError(f"{self.dir}: unreadable manifest.json") from None
-            if not resume:
-                raise ValueError(
-                    f"{self.dir} already holds a sweep; resume it (resume=True, CLI --resume) or use a new directory"
-                )
-            if old.get("fingerprint") != fingerprint:
-                raise ValueError(
-                    f"{self.dir} holds a different sweep (other values, settings or chunk size); "
-                    "use a new directory"
-                )
-        else:
-            self.dir.mkdir(parents=True, exist_ok=True)  # like mkdir -p: out= names a directory
-            with atomic_path(manifest, fsync=True) as tmp:
-                tmp.write_text(json.dumps(info, indent=1))
+        self.dir.mkdir(parents=True, exist_ok=True)  # like mkdir -p: out= names a directory
+        self._claim()
+        try:
+            if manifest.exists():
+                self._check(manifest, fingerprint, resume)
+            else:
+                with atomic_path(manifest, fsync=True) as tmp:
+                    tmp.write_text(json.dumps(info, indent=1))
+            self._remove_stale()
+        except BaseException:
+            self.close()
+            raise
+
+    def _check(self, manifest: Path, fingerprint: str, resume: bool) -> None:
+        try:
+            old = json.loads(manifest.read_text())
+        except (OSError, json.JSONDecodeError):
+            raise ValueError(f"{self.dir}: unreadable manifest.json") from None
+        if not resume:
+            raise ValueError(
+                f"{self.dir} already holds a sweep; resume it (resume=True, CLI --resume) or use a new directory"
+            )
+        if not isinstance(old, dict) or old.get("fingerprint") != fingerprint:
+            raise ValueError(
+                f"{self.dir} holds a different sweep (other values, settings or chunk size); use a new directory"
+            )
+
+    def _remove_stale(self) -> None:
+        """Temporary chunk files of a killed run (``.chunk_NNNNNN.npz.*``): nobody else writes here now."""
+        import contextlib
+
+        for tmp in self.dir.glob(".chunk_*.npz.*"):
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
 
     def path(self, k: int) -> Path:
         return self.dir / f"chunk_{k:06d}.npz"
 
     def load(self, k: int, start: int, stop: int):
+        """The columns of chunk k, or None if it is missing; a damaged or foreign chunk (another
+        sweep's fingerprint, other bounds) is None with a warning: it is computed again."""
+        path = self.path(k)
+        if not path.exists():
+            return None
         try:
-            with np.load(self.path(k)) as data:
-                if int(data["start"]) != start or int(data["stop"]) != stop:
-                    return None
-                return {name: data[name] for name in data.files if name not in ("start", "stop")}
-        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile):
-            return None  # missing or damaged (a file cut short outside wobblejax): compute it again
+            with np.load(path) as data:
+                if "fingerprint" not in data.files or str(data["fingerprint"]) != self.fingerprint:
+                    why = "it belongs to another sweep"
+                elif int(data["start"]) != start or int(data["stop"]) != stop:
+                    why = f"it holds members {int(data['start'])}-{int(data['stop'])}, not {start}-{stop}"
+                else:
+                    skip = ("start", "stop", "fingerprint")
+                    return {name: data[name] for name in data.files if name not in skip}
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
+            why = f"unreadable ({type(err).__name__})"  # a file cut short outside wobblejax
+        import warnings
+
+        warnings.warn(f"{path}: {why}; computing this chunk again", RuntimeWarning, stacklevel=2)
+        return None
 
     def save(self, k: int, start: int, stop: int, columns: dict) -> None:
         if not self.writer:
             return
         with atomic_path(self.path(k), fsync=True) as tmp, open(tmp, "wb") as fh:
-            np.savez(fh, start=start, stop=stop, **columns)
+            np.savez(fh, start=start, stop=stop, fingerprint=np.str_(self.fingerprint), **columns)
 
 
 # --------------------------------------------------------------------------------------------
@@ -473,29 +533,34 @@ def _run_members(members, settings, *, chunk_size, progress, out, resume, shape,
     columns: dict[str, list] = {}
     computed = loaded = 0
     bounds = [(k * chunk_size, min(n, (k + 1) * chunk_size)) for k in range(n_chunks)]
-    stored = {}
-    if store is not None and resume:
-        load = lambda k: store.load(k, *bounds[k])  # noqa: E731
-        if jax.process_count() == 1:
-            stored = {k: part for k in range(n_chunks) if (part := load(k)) is not None}
-        else:
-            # Every process must compute the same chunks (they run as one program): process 0 decides,
-            # and the others read the chunks it found only after it has said so (its writes are done).
-            from jax.experimental import multihost_utils
-
-            mask = np.zeros(n_chunks, np.int32)
-            if jax.process_index() == 0:
+    try:
+        stored = {}
+        if store is not None and resume:
+            load = lambda k: store.load(k, *bounds[k])  # noqa: E731
+            if jax.process_count() == 1:
                 stored = {k: part for k in range(n_chunks) if (part := load(k)) is not None}
-                mask[list(stored)] = 1
-            mask = np.asarray(multihost_utils.broadcast_one_to_all(mask))
-            if jax.process_index() != 0:
-                stored = {int(k): load(int(k)) for k in np.flatnonzero(mask)}
-                missing = [k for k, part in stored.items() if part is None]
-                if missing:
-                    raise ValueError(
-                        f"out={str(store.dir)!r}: process {jax.process_index()} cannot read chunk {missing[0]}, "
-                        "which process 0 has; with several processes out= must be on a shared filesystem"
-                    )
+            else:
+                # Every process must compute the same chunks (they run as one program): process 0 decides,
+                # and the others read the chunks it found only after it has said so (its writes are done).
+                from jax.experimental import multihost_utils
+
+                mask = np.zeros(n_chunks, np.int32)
+                if jax.process_index() == 0:
+                    stored = {k: part for k in range(n_chunks) if (part := load(k)) is not None}
+                    mask[list(stored)] = 1
+                mask = np.asarray(multihost_utils.broadcast_one_to_all(mask))
+                if jax.process_index() != 0:
+                    stored = {int(k): load(int(k)) for k in np.flatnonzero(mask)}
+                    missing = [k for k, part in stored.items() if part is None]
+                    if missing:
+                        raise ValueError(
+                            f"out={str(store.dir)!r}: process {jax.process_index()} cannot read chunk {missing[0]}, "
+                            "which process 0 has; with several processes out= must be on a shared filesystem"
+                        )
+    except BaseException:
+        if store is not None:
+            store.close()
+        raise
     bar = _progress_bar(n_chunks, progress, desc)
     try:
         for k, (start, stop) in enumerate(bounds):
@@ -519,6 +584,8 @@ def _run_members(members, settings, *, chunk_size, progress, out, resume, shape,
     finally:
         if bar is not None:
             bar.close()
+        if store is not None:
+            store.close()
     merged = {key: np.concatenate(v) for key, v in columns.items()}
     return merged, dict(chunks_computed=computed, chunks_loaded=loaded)
 
