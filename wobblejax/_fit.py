@@ -79,6 +79,8 @@ REASONS = {
     9: "the residuals do not depend on the free parameters here (zero Jacobian): a degenerate start or data",
 }
 _CONVERGED_CODES = (1, 2, 3, 4)
+#: A start merged into an earlier converged start's basin (8) has found that optimum: converged too.
+_FOUND_CODES = _CONVERGED_CODES + (8,)
 
 
 # --------------------------------------------------------------------------- transforms
@@ -462,7 +464,8 @@ class FitResult:
         residuals: the residual vector at the optimum.
         n_obs, dof: observations and degrees of freedom (``n_obs - P``).
         iterations, function_evaluations: of the best start.
-        converged: whether the best start stopped on a convergence test; ``reason`` says which.
+        converged: whether the best start stopped on a convergence test, or merged into the basin of
+            an earlier converged start (it found that optimum); ``reason`` says which.
         wall_time_s: wall time of the whole fit, all starts, compilation included if any.
         method: the optimiser.
         starts: per start ``{"start", "values", "cost", "iterations", "converged", "reason"}``.
@@ -744,7 +747,7 @@ def fit(
                 "values": {n: float(t.forward(x)) for n, t, x in zip(names, tfs, u_all[k], strict=True)},
                 "cost": float(cost_all[k]),
                 "iterations": int(it_all[k]),
-                "converged": bool(reason_all[k] in _CONVERGED_CODES),
+                "converged": bool(reason_all[k] in _FOUND_CODES),
                 "reason": REASONS[int(reason_all[k])],
             }
         )

@@ -67,6 +67,7 @@ def _read_table(path, columns: dict, required: tuple[str, ...]):
         _fail(path, 1, f"empty file: expected a header line naming the columns ({_expected(columns)})")
     header_line, header_text = lines[0]
     header = [cell.strip() for cell in next(csv.reader([header_text]))]
+    _check_separator(path, header_line, header, lines[1:9])
     slots: dict[str, tuple[int, str]] = {}
     for index, name in enumerate(header):
         quantity, sep, unit = name.partition("_")
@@ -112,6 +113,24 @@ def _read_table(path, columns: dict, required: tuple[str, ...]):
         k = int(np.flatnonzero(steps <= 0)[0]) + 1
         _fail(path, int(line_numbers[k]), f"time does not increase ({float(t[k])!r} after {float(t[k - 1])!r})")
     return path, {q: (values[q], unit) for q, (_, unit) in slots.items()}, header_line
+
+
+_SEPARATORS = {";": "semicolons", "\t": "tabs", "|": "bars"}
+
+
+def _check_separator(path, header_line: int, header: list[str], rows) -> None:
+    """A header read as one column that holds another separator: name it (the reader needs commas)."""
+    if len(header) != 1:
+        return
+    found = [sep for sep in _SEPARATORS if sep in header[0]]
+    if not found:
+        return
+    sep = found[0]
+    decimal = ""
+    if any("," in cell for _, row in rows for cell in row.split(sep)):
+        decimal = " and decimal commas (use a point: 0.001)"
+    _fail(path, header_line, f"columns are separated by {_SEPARATORS[sep]}{decimal}; this reader needs a "
+                             "comma-separated file with decimal points (e.g. time_s,force_N)")  # fmt: skip
 
 
 def _looks_numeric(text: str) -> bool:
@@ -187,9 +206,40 @@ class PendulumCurve:
 
 
 def _require_positive(path, header_line: int, cols: dict, quantity: str) -> None:
+    """Contact pushes the force (and the deformation) positive: never positive, or mostly negative
+    (a sign convention the other way round), is refused; a partly negative deformation is warned about."""
     values, unit = cols[quantity]
+    name = f"{quantity}_{unit}"
     if not np.any(values > 0):
-        _fail(path, header_line, f"{quantity}_{unit} is never positive (into the ground): no contact to fit")
+        _fail(path, header_line, f"{name} is never positive (into the ground): no contact to fit")
+    negative, positive = int(np.sum(values < 0)), int(np.sum(values > 0))
+    if negative > positive:
+        _fail(path, header_line, f"{name} is mostly negative ({negative} of {values.size} samples): force and "
+                                 "deformation into the ground are positive here; flip the column's sign")  # fmt: skip
+    if quantity == "deformation" and np.min(values) < -0.01 * np.max(values):
+        import warnings
+
+        warnings.warn(f"{path}: {name} is negative in {negative} of {values.size} samples (down to "
+                      f"{float(np.min(values)):g}); the model reads x <= 0 as no contact: check its sign and zero",
+                      UserWarning, stacklevel=3)  # fmt: skip
+
+
+#: Longest stance (s) a time column may span: a running stance or a pendulum impact lasts well under 1 s.
+MAX_STANCE = 5.0
+
+
+def check_stance_times(time, source: str, *, since_touchdown: bool = True) -> None:
+    """Refuse time columns that cannot be one stance (s): a span over ``MAX_STANCE`` (milliseconds
+    labelled as seconds?) or, for ``since_touchdown``, a first sample far from t = 0 (an uncut trace)."""
+    time = np.asarray(time, float)
+    span = float(time[-1] - time[0])
+    if span > MAX_STANCE:
+        raise ValueError(f"{source}: time spans {span:g} s, which cannot be one stance (under a second); "
+                         "if it is in milliseconds, name the column time_ms")  # fmt: skip
+    step = float(np.median(np.diff(time)))
+    if since_touchdown and time[0] > max(2.0 * step, 1e-3):
+        raise ValueError(f"{source}: time starts at {time[0]:g} s, far from touchdown (t = 0): give the contact "
+                         "threshold (--threshold N) to cut the stance and re-time it from touchdown")  # fmt: skip
 
 
 def read_pendulum_csv(path: str | os.PathLike) -> PendulumCurve:
@@ -203,6 +253,7 @@ def read_pendulum_csv(path: str | os.PathLike) -> PendulumCurve:
 
     for quantity in ("deformation", "force"):
         _require_positive(path, header_line, cols, quantity)
+    check_stance_times(si("time"), str(path), since_touchdown=False)
     return PendulumCurve(
         time=si("time"),
         deformation=si("deformation"),

@@ -255,7 +255,7 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
     start = jnp.where(has_imp, jnp.where(has_min, i_min, ts.shape[0]), 0)
     j_act = jnp.argmax(jnp.where(idx > start, f, -jnp.inf))
     last = jnp.argmax(ts >= ts[-1])  # the end of the window (rows after it may repeat it)
-    has_act = (j_act < last) & (start < ts.shape[0]) & (j_act > 0)
+    has_act = (j_act < last) & (start < ts.shape[0]) & (j_act > 0) & (f[j_act] > 0)  # a GRF of 0 has no peak
     active = _refine_max(ts, j_act, peak_at)
     if polish:
         impact, active = _polish_maxima(run, fns, impact, active)

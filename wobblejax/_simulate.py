@@ -21,6 +21,8 @@ DEFAULT_RTOL = 1e-7
 DEFAULT_ATOL = 1e-10
 DEFAULT_SAVE_DT = 1e-4  # s (0.1 ms)
 DEFAULT_MAX_STEPS = 20_000
+#: Most saved samples of one run: 1e7 states are 640 MB (t1 up to 1000 s at 0.1 ms).
+MAX_SAVES = 10_000_000
 #: First solver step (s). At touchdown x1 = 0, where the contact law's x^d (d < 1) has an unbounded
 #: derivative: diffrax's initial-step heuristic sees F = 0 there and starts with 0.2-1.6 ms, and
 #: the error estimate of a step across that singular start understates its error (the impact peak
@@ -64,6 +66,9 @@ def _save_count(t1, save_dt) -> int:
         raise ValueError(f"t1 must be finite and > 0 s, got {t1!r}")
     if not (math.isfinite(save_dt) and 0 < save_dt <= t1):
         raise ValueError(f"save_dt must be finite and in (0, t1] s, got {save_dt!r}")
+    if t1 / save_dt >= MAX_SAVES:  # refused from the arithmetic, before anything is allocated
+        raise ValueError(f"t1 = {t1:g} s at save_dt = {save_dt:g} s is {t1 / save_dt:.3g} samples; at most "
+                         f"{MAX_SAVES:.0e} (at 0.1 ms: t1 <= {MAX_SAVES * DEFAULT_SAVE_DT:g} s)")  # fmt: skip
     return int(round(t1 / save_dt)) + 1
 
 
@@ -188,7 +193,9 @@ def simulate(
     _check_scalar("atol", atol, "", positive=True)
     if y0 is None:
         _check_scalar("v0", v0, "m/s", nonnegative=True)  # touchdown: moving down (or at rest)
-        y0 = touchdown_state(v0)
+        # Under jit/vmap (a traced v0) the check above cannot see it: v0 < 0 makes the state NaN,
+        # which the solve reports as invalid input (status 1, or the error with throw=True).
+        y0 = jnp.where(jnp.asarray(v0) >= 0, touchdown_state(v0), jnp.nan)
     else:
         y0 = jnp.asarray(y0, dtype=jnp.float64)
         if y0.shape[-1:] != (8,):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
 from ._atomic import check_writable
 from ._commands._common import UserError
@@ -37,10 +38,11 @@ def main(argv: list[str] | None = None) -> int:
     from ._config import enable_compilation_cache
 
     enable_compilation_cache()
+    warnings.formatwarning = lambda message, *_, **__: f"wobblejax {args.command}: warning: {message}\n"
     try:
         # Every output file is checked before any work, so a bad path never costs a run, and one
         # bad path among several never leaves the others written.
-        for name, suffix in (("csv", None), ("plot", ".png")):
+        for name, suffix in (("csv", None), ("plot", ".png"), ("grf_plot", ".png")):
             if getattr(args, name, None):
                 check_writable(getattr(args, name), suffix=suffix)
         return int(args._run(args) or 0)

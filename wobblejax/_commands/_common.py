@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 
 from .._atomic import atomic_path  # noqa: F401  (re-exported for the subcommands)
 from .._params import Body, Shoe
@@ -27,7 +28,7 @@ def add_model_arguments(parser: argparse.ArgumentParser, *, v0: bool = True, t1:
     if v0:
         parser.add_argument("--v0", type=finite_float("--v0"), default=0.6, help="touchdown velocity, m/s (0.6)")
     if t1:
-        parser.add_argument("--t1", type=finite_float("--t1"), default=0.25, help="simulated time, s (0.25)")
+        parser.add_argument("--t1", type=_t1, default=0.25, help="simulated time, s (0.25)")
 
 
 def finite_float(option: str):
@@ -43,6 +44,19 @@ def finite_float(option: str):
         return value
 
     return parse
+
+
+def _t1(text: str) -> float:
+    """--t1 (s): at least one 0.1 ms sample step, and few enough samples to allocate."""
+    from .._simulate import DEFAULT_SAVE_DT, MAX_SAVES
+
+    value = finite_float("--t1")(text)
+    if not value >= DEFAULT_SAVE_DT:
+        raise argparse.ArgumentTypeError(f"--t1 must be at least {DEFAULT_SAVE_DT:g} s (one 0.1 ms sample), got {text}")
+    if value / DEFAULT_SAVE_DT >= MAX_SAVES:
+        longest = MAX_SAVES * DEFAULT_SAVE_DT
+        raise argparse.ArgumentTypeError(f"--t1 must be below {longest:g} s ({MAX_SAVES:.0e} samples), got {text}")
+    return value
 
 
 def parse_assignments(items: list[str], option: str = "--set") -> dict[str, float]:
@@ -91,3 +105,33 @@ def json_safe(value):
 
 def print_json(obj) -> None:
     print(json.dumps(json_safe(obj), indent=2, allow_nan=False))
+
+
+#: A free parameter whose 95% interval spans more than this factor (six decades) is not determined by the data.
+UNDETERMINED_FACTOR = 1e6
+
+
+def determined(result) -> list[str]:
+    """The free parameters of a ``FitResult`` that the data determine: identifiable (Fisher information),
+    with a finite 95% interval spanning at most ``UNDETERMINED_FACTOR`` (for positive parameters)."""
+    out = []
+    for n in result.names:
+        lo, hi = result.ci95[n]
+        if not (result.identifiable[n] and math.isfinite(lo) and math.isfinite(hi)):
+            continue
+        if lo > 0 and hi / lo > UNDETERMINED_FACTOR:
+            continue
+        if lo <= 0 < hi and result.transforms[n] != "identity":
+            continue  # a positive parameter whose interval reaches 0
+        out.append(n)
+    return out
+
+
+def fit_status(result, command: str) -> int:
+    """Exit status of a fit command: 0 for a converged fit that determines at least one free
+    parameter; else 1, with a line on stderr when none is determined."""
+    if not determined(result):
+        print(f"wobblejax {command}: error: no free parameter is determined by these data (every 95% interval "
+              f"is infinite or spans a factor over {UNDETERMINED_FACTOR:g})", file=sys.stderr)  # fmt: skip
+        return 1
+    return 0 if result.converged else 1

@@ -12,7 +12,15 @@ import sys
 import numpy as np
 
 from .._identify import FITTABLE, UNITS, fit_body
-from ._common import UserError, add_model_arguments, atomic_path, finite_float, model_from_args, print_json
+from ._common import (
+    UserError,
+    add_model_arguments,
+    atomic_path,
+    finite_float,
+    fit_status,
+    model_from_args,
+    print_json,
+)
 
 NAME = "fit-body"
 HELP = (
@@ -40,6 +48,14 @@ def add_arguments(parser) -> None:
 
 
 def _read(args):
+    from .._io import check_stance_times
+
+    ts, force = _read_trace(args)
+    check_stance_times(ts, str(args.file), since_touchdown=True)
+    return ts, force
+
+
+def _read_trace(args):
     path = str(args.file)
     if path.lower().endswith(".c3d"):
         from .._c3d import read_grf_c3d, trim_to_contact
@@ -103,12 +119,11 @@ def run(args) -> int:
     if args.plot:
         shown = ", ".join(f"{n} = {fit.values[n]:.4g} {UNITS[n]}".rstrip() for n in fit.names)
         plot_fit(fit, args.plot, f"fit-body {args.file} ({args.shoe} shoe)\n{shown}")
-    converged = bool(fit.result.converged)
     if args.json:
         print_json(fit.to_dict())
         for warning in fit.warnings:
             print(f"wobblejax fit-body: warning: {warning}", file=sys.stderr)
-        return 0 if converged else 1
+        return fit_status(fit.result, "fit-body")
     print(f"{'parameter':10s} {'value':>12s} {'95% interval':>27s}  unit")
     for n in fit.names:
         lo, hi = fit.ci95[n]
@@ -125,4 +140,4 @@ def run(args) -> int:
         print(f"note: {note}")
     for warning in fit.warnings:
         print(f"wobblejax fit-body: warning: {warning}", file=sys.stderr)
-    return 0 if converged else 1
+    return fit_status(fit.result, "fit-body")

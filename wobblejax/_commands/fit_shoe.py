@@ -8,7 +8,14 @@ from __future__ import annotations
 
 import sys
 
-from ._common import UserError, atomic_path, finite_float, parse_assignments, print_json
+from ._common import (
+    UserError,
+    atomic_path,
+    finite_float,
+    fit_status,
+    parse_assignments,
+    print_json,
+)
 
 NAME = "fit-shoe"
 HELP = "fit the shoe parameters a-e to pendulum force-deformation curves (CSV); exit 1 if not converged"
@@ -109,4 +116,4 @@ def run(args) -> int:
             print(f"{n:6s}" + "".join(f"{res.correlation[i, j]:8.3f}" for j in range(len(names))))
     for note in result.result.warnings:
         print(f"wobblejax fit-shoe: warning: {note}", file=sys.stderr)
-    return 0 if result.result.converged else 1
+    return fit_status(result.result, "fit-shoe")

@@ -74,11 +74,15 @@ def _fmt(value, scale=1.0, width=10, digits=2) -> str:
 
 
 def check_axes(axes: dict[str, np.ndarray], body, shoe) -> None:
-    """Out-of-range grid values are a user error here (the API flags them per member instead)."""
+    """Out-of-range grid values (v0 < 0 included) are a user error here, exit 2 as in simulate; the
+    API flags them per member instead (status 1)."""
     for name, values in axes.items():
         if name in ("r_lm", "r_um"):
             if np.any(values <= 0):
-                raise UserError(f"{name} must be > 0, got {values[values <= 0][0]!r}")
+                raise UserError(f"{name} must be > 0, got {float(values[values <= 0][0]):g}")
+        elif name == "v0":
+            if np.any(values < 0):  # as simulate --v0: touchdown moves down (or is at rest)
+                raise UserError(f"v0 must be finite and >= 0 m/s, got {float(values[values < 0][0]):g}")
         elif name in Body.FIELDS:
             replace(body, **{name: values})
         elif name in Shoe.FIELDS:
@@ -89,6 +93,8 @@ def run(args) -> int:
     axes = parse_axes(args.axes)
     body, shoe = model_from_args(args)
     check_axes(axes, body, shoe)
+    if "v0" not in axes and args.v0 < 0:
+        raise UserError(f"--v0 must be finite and >= 0 m/s, got {args.v0:g}")
     if args.resume and not args.out:
         raise UserError("--resume needs --out DIR")
     if args.chunk_size is not None and args.chunk_size <= 0:
