@@ -88,17 +88,19 @@ def _grf_derivatives(run: Run):
     return tuple(jax.vmap(fn)(run.states) for fn in _flow_derivatives(run))
 
 
-def _derivatives_at(run: Run):
-    """``at(k)``: (F, dF/dt, d2F/dt2, d3F/dt3) at the samples of the index array k.
+def _derivatives_at(run: Run, states=None):
+    """``at(k)``: (F, dF/dt, d2F/dt2, d3F/dt3) at the samples of the index array k (of ``states``,
+    default ``run.states``).
 
     The metrics detect features from F and dF/dt at every sample, and need the higher derivatives
     only at the few samples that bracket them: computing those there alone is most of the cost saved.
     """
     fns = _flow_derivatives(run)
-    n = run.states.shape[0]
+    states = run.states if states is None else states
+    n = states.shape[0]
 
     def at(k):
-        y = run.states[jnp.clip(k, 0, n - 1)]
+        y = states[jnp.clip(k, 0, n - 1)]
         return tuple(jax.vmap(fn)(y) for fn in fns)
 
     return at
@@ -291,17 +293,11 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
     max_rate = jnp.where(has_lo & has_hi, max_rate, nan)
 
     # Take-off: the GRF returns to zero after the impact; refined by a 2nd-order Taylor root.
-    lands = (f[:-1] > 0) & (f[1:] <= 0)
-    lands = jnp.concatenate([lands, jnp.zeros(1, bool)])
-    i_off, took_off = _first(lands & (idx > jnp.where(has_imp, i_imp, 0)))
-    h_off = ts[jnp.minimum(i_off + 1, ts.shape[0] - 1)] - ts[i_off]  # samples may be unevenly spaced
-    ddf_off = ddf_at(i_off[None])[0]
-    tau = jnp.clip(-f[i_off] / jnp.where(df[i_off] < 0, df[i_off], -1.0), 0.0, h_off)
-    for _ in range(4):
-        val = f[i_off] + df[i_off] * tau + 0.5 * ddf_off * tau**2
-        slope = df[i_off] + ddf_off * tau
-        tau = jnp.clip(tau - val / jnp.where(slope < 0, slope, -1.0), 0.0, h_off)
-    contact_time = ts[i_off] + tau
+    contact_time, took_off = _take_off(ts, f, df, ddf_at, idx > jnp.where(has_imp, i_imp, 0))
+
+    if run.fine_ts is not None:
+        grid = (impact_time, impact_peak, max_rate, contact_time)
+        impact_time, impact_peak, max_rate, contact_time = _fine_window(run, fns, has_imp, took_off, *grid)
 
     ok = run.status == 0
     has_imp, has_act, took_off = has_imp & ok, has_act & ok, took_off & ok
@@ -317,6 +313,65 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
         has_active_peak=has_act,
         took_off=took_off,
     )
+
+
+def _take_off(ts, f, df, ddf_at, allowed):
+    """First return of F to zero among the allowed samples (time (s), found), by a 2nd-order Taylor root."""
+    lands = (f[:-1] > 0) & (f[1:] <= 0)
+    lands = jnp.concatenate([lands, jnp.zeros(1, bool)])
+    i_off, took_off = _first(lands & allowed)
+    h_off = ts[jnp.minimum(i_off + 1, ts.shape[0] - 1)] - ts[i_off]  # samples may be unevenly spaced
+    ddf_off = ddf_at(i_off[None])[0]
+    tau = jnp.clip(-f[i_off] / jnp.where(df[i_off] < 0, df[i_off], -1.0), 0.0, h_off)
+    for _ in range(4):
+        val = f[i_off] + df[i_off] * tau + 0.5 * ddf_off * tau**2
+        slope = df[i_off] + ddf_off * tau
+        tau = jnp.clip(tau - val / jnp.where(slope < 0, slope, -1.0), 0.0, h_off)
+    return ts[i_off] + tau, took_off
+
+
+def _fine_window(run: Run, fns, has_imp, took_off, impact_time, impact_peak, max_rate, contact_time):
+    """The impact peak, its time, the maximum loading rate and the contact time again on
+    ``run.fine_ts`` (``simulate`` saves the first 2 ms of contact there, ``FINE_DT`` apart), where
+    they lie inside that window.
+
+    When the impact comes within a few samples of touchdown the grid's interpolant cannot follow the
+    rise (``x^d``, d < 1, has unbounded derivatives at touchdown): with the impact at 0.75 ms the
+    maximum loading rate was 76% off on the 0.1 ms grid, and within 1.5e-7 on 10 us samples. A
+    feature outside the window keeps the grid's value (its rise spans many samples there).
+    """
+    ts, states = run.fine_ts, run.fine_states
+    f = jax.vmap(fns[0])(states)
+    df = jax.vmap(fns[1])(states)
+    at = _derivatives_at(run, states)
+    n = ts.shape[0]
+    peak_at = lambda k: (f[jnp.clip(k, 0, n - 1)], df[jnp.clip(k, 0, n - 1)], at(k)[2])  # noqa: E731
+    rising_then_falling = jnp.concatenate([(df[:-1] > 0) & (df[1:] <= 0), jnp.zeros(1, bool)])
+    i_imp, found = _first(rising_then_falling)
+    j_imp = jnp.where(f[i_imp + 1] > f[i_imp], i_imp + 1, i_imp)
+    t_fine, peak_fine, *_ = _refine_max(ts, j_imp, peak_at)
+    inside = has_imp & found & (i_imp + 2 < n)  # the peak, with a sample after it, in the window
+    impact_time, impact_peak = jnp.where(inside, t_fine, impact_time), jnp.where(inside, peak_fine, impact_peak)
+    rate, t_hi = _band_rate(ts, f, df, at, impact_peak, jnp.arange(n) < j_imp)
+    use_rate = inside & (t_hi < ts[-1])
+    t_off, off_fine = _take_off(ts, f, df, lambda k: at(k)[2], jnp.arange(n) > i_imp)
+    contact_time = jnp.where(inside & took_off & off_fine, t_off, contact_time)
+    return impact_time, impact_peak, jnp.where(use_rate, rate, max_rate), contact_time
+
+
+def _band_rate(ts, f, df, at, impact_peak, rising):
+    """The largest dF/dt over the 20-80% band of the rise (interpolant only), and the 80% time."""
+    lo, hi = LOADING_BAND
+    ddf_at = lambda k: at(k)[2]  # noqa: E731
+    t_lo, rate_lo, has_lo, _ = _crossing(ts, f, df, ddf_at, lo * impact_peak, rising)
+    t_hi, rate_hi, has_hi, _ = _crossing(ts, f, df, ddf_at, hi * impact_peak, rising)
+    in_band = (ts >= t_lo) & (ts <= t_hi)
+    j_rate = jnp.argmax(jnp.where(in_band, df, -jnp.inf))
+    t_in, rate_in, *_ = _refine_max(ts, j_rate, lambda k: at(k)[1:])
+    rate_in = jnp.where((t_in >= t_lo) & (t_in <= t_hi), rate_in, -jnp.inf)
+    rate_in = jnp.where(jnp.any(in_band), jnp.maximum(rate_in, df[j_rate]), -jnp.inf)
+    rate = jnp.maximum(jnp.maximum(rate_lo, rate_hi), rate_in)
+    return jnp.where(has_lo & has_hi, rate, jnp.nan), jnp.where(has_hi, t_hi, jnp.inf)
 
 
 @jax.jit

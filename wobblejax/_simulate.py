@@ -29,6 +29,11 @@ MAX_SAVES = 10_000_000
 #: was 2e-5 off at rtol 1e-6). From 1 us the controller resolves the start in ~3 more steps (it
 #: grows a step at most 10x), and the error estimate holds again (benchmarks/RESULTS.md, note 14).
 INITIAL_STEP = 1e-6
+#: ``simulate`` also saves the first FINE_WINDOW s of contact every FINE_DT s (``Run.fine_ts``), for
+#: the metrics of an impact within a few 0.1 ms samples of touchdown (``_metrics._fine_window``):
+#: 10 us kept them within 1.5e-7 of a tight solve where 0.1 ms missed by 76%.
+FINE_WINDOW = 2e-3
+FINE_DT = 1e-5
 
 
 class Run(eqx.Module):
@@ -41,6 +46,9 @@ class Run(eqx.Module):
         status: 0 if the solve succeeded, else a code of ``wobblejax.STATUS``.
         num_steps: accepted solver steps.
         body, shoe, area: the inputs, kept so that metrics can evaluate the vector field.
+        fine_ts, fine_states: ``simulate``'s extra samples of the first ``FINE_WINDOW`` s of contact,
+            ``FINE_DT`` apart (None in batches): the metrics' impact and loading rate where the impact
+            comes within a few samples of touchdown.
     """
 
     ts: jax.Array
@@ -51,6 +59,8 @@ class Run(eqx.Module):
     body: Body
     shoe: Shoe
     area: jax.Array
+    fine_ts: jax.Array | None = None
+    fine_states: jax.Array | None = None
 
     @property
     def ok(self) -> jax.Array:
@@ -85,7 +95,7 @@ def _check_scalar(name, value, unit, *, positive=False, nonnegative=False):
 @eqx.filter_jit
 def _solve(
     body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int, throw: bool, adjoint, ts=None,
-    save_steps: bool = False,
+    save_steps: bool = False, n_fine: int = 0,
 ):
     """The solve behind ``simulate`` and the batch path.
 
@@ -94,6 +104,7 @@ def _solve(
     rows; rows after the last step repeat the final time and state). Metrics refine between samples
     with exact derivatives, so the solver's own steps are enough samples for them, and saving there
     skips all dense-output interpolation: the batch path's choice.
+    ``n_fine``: also save ``n_fine`` uniform times over [0, min(FINE_WINDOW, t1)] (``Run.fine_ts``).
     """
     invalid = body.invalid() | shoe.invalid() | ~jnp.all(jnp.isfinite(y0)) | ~(area > 0) | ~jnp.isfinite(area)
     if throw:
@@ -104,6 +115,10 @@ def _solve(
     safe_y0 = jnp.where(invalid, touchdown_state(0.6), y0)
     safe_area = jnp.where(invalid, 2.0, area)
     ts = jnp.linspace(0.0, t1, n_save) if ts is None else ts
+    saveat = diffrax.SaveAt(t0=True, steps=True) if save_steps else diffrax.SaveAt(ts=ts)
+    if n_fine:
+        fine_ts = jnp.linspace(0.0, jnp.minimum(FINE_WINDOW, t1), n_fine)
+        saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(ts=fine_ts)])
     solution = diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field),
         Tsit5(),
@@ -112,18 +127,19 @@ def _solve(
         dt0=jnp.minimum(INITIAL_STEP, t1),
         y0=safe_y0,
         args=(safe_body, safe_shoe, safe_area),
-        saveat=diffrax.SaveAt(t0=True, steps=True) if save_steps else diffrax.SaveAt(ts=ts),
+        saveat=saveat,
         stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
         max_steps=max_steps,
         throw=throw,
         adjoint=adjoint,
     )
     result = solution.result
-    ys = solution.ys
+    ys, fine_states = (solution.ys[0], solution.ys[1]) if n_fine else (solution.ys, None)
+    sol_ts = solution.ts[0] if n_fine else solution.ts
     if save_steps:  # pad the unused rows with the final time and state
-        used = jnp.isfinite(solution.ts)
+        used = jnp.isfinite(sol_ts)
         last = jnp.maximum(jnp.sum(used) - 1, 0)
-        ts = jnp.where(used, solution.ts, solution.ts[last])
+        ts = jnp.where(used, sol_ts, sol_ts[last])
         ys = jnp.where(used[:, None], ys, ys[last])
     status = jnp.where(
         invalid,
@@ -135,6 +151,8 @@ def _solve(
         ),
     )
     states = jnp.where(status == 0, ys, jnp.nan)
+    if n_fine:
+        fine_states = jnp.where(status == 0, fine_states, jnp.nan)
     grf = ground_force(states, body, shoe, area)  # the metrics' own expression: computed once
     return Run(
         ts=ts,
@@ -145,6 +163,8 @@ def _solve(
         body=body,
         shoe=shoe,
         area=jnp.asarray(area),
+        fine_ts=fine_ts if n_fine else None,
+        fine_states=fine_states,
     )
 
 
@@ -214,4 +234,5 @@ def simulate(
         max_steps=max_steps,
         throw=throw,
         adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
+        n_fine=int(round(min(FINE_WINDOW, float(t1)) / FINE_DT)) + 1 if save_dt > FINE_DT else 0,
     )
