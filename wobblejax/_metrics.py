@@ -88,19 +88,17 @@ def _grf_derivatives(run: Run):
     return tuple(jax.vmap(fn)(run.states) for fn in _flow_derivatives(run))
 
 
-def _derivatives_at(run: Run, states=None):
-    """``at(k)``: (F, dF/dt, d2F/dt2, d3F/dt3) at the samples of the index array k (of ``states``,
-    default ``run.states``).
+def _derivatives_at(run: Run):
+    """``at(k)``: (F, dF/dt, d2F/dt2, d3F/dt3) at the samples of the index array k.
 
     The metrics detect features from F and dF/dt at every sample, and need the higher derivatives
     only at the few samples that bracket them: computing those there alone is most of the cost saved.
     """
     fns = _flow_derivatives(run)
-    states = run.states if states is None else states
-    n = states.shape[0]
+    n = run.states.shape[0]
 
     def at(k):
-        y = states[jnp.clip(k, 0, n - 1)]
+        y = run.states[jnp.clip(k, 0, n - 1)]
         return tuple(jax.vmap(fn)(y) for fn in fns)
 
     return at
@@ -341,10 +339,11 @@ def _fine_window(run: Run, fns, has_imp, took_off, impact_time, impact_peak, max
     feature outside the window keeps the grid's value (its rise spans many samples there).
     """
     ts, states = run.fine_ts, run.fine_states
-    f = jax.vmap(fns[0])(states)
-    df = jax.vmap(fns[1])(states)
-    at = _derivatives_at(run, states)
     n = ts.shape[0]
+    # Every derivative at every fine sample, once: one traced copy of each (compile time of gradients).
+    derivatives = tuple(jax.vmap(fn)(states) for fn in fns)
+    f, df = derivatives[0], derivatives[1]
+    at = lambda k: tuple(d[jnp.clip(k, 0, n - 1)] for d in derivatives)  # noqa: E731
     peak_at = lambda k: (f[jnp.clip(k, 0, n - 1)], df[jnp.clip(k, 0, n - 1)], at(k)[2])  # noqa: E731
     rising_then_falling = jnp.concatenate([(df[:-1] > 0) & (df[1:] <= 0), jnp.zeros(1, bool)])
     i_imp, found = _first(rising_then_falling)
