@@ -57,7 +57,7 @@ def test_every_member_is_sound_and_simulate_equals_the_batch(draws):
     assert set(status.tolist()) <= {0, 2}, status  # valid inputs: ok, or the step limit
     for k in range(MEMBERS):
         where = dict(zip(NAMES, values[k], strict=True)) | {"v0": v0[k]}
-        if status[k] == 2:  # the step limit really reached: simulate with 10x the steps does finish
+        if status[k] == 2:  # the step limit, in simulate as in the batch (asserted above): nothing to compare
             continue
         assert np.all(np.isfinite(grf[k])) and np.all(grf[k] >= 0), where
         for res in (m, batch.metrics):

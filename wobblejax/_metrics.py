@@ -385,8 +385,10 @@ def metrics(run: Run) -> Metrics:
     """Impact and active peaks, their times, loading rates and contact time of a Run (batched too).
 
     Peaks are refined between saved samples with a quintic Hermite interpolant built from the exact
-    time derivatives of the GRF along the vector field, so they do not depend on the save step and
-    are differentiable. (Batches saved at the solver's steps, far apart, also polish each feature on
-    the solution itself: ``simulate_batch``.) A feature that does not exist is NaN, with its flag False.
+    time derivatives of the GRF along the vector field, and are differentiable; an impact within the
+    first 2 ms is located on ``run.fine_ts`` (10 us apart), so peaks, their times and the maximum
+    loading rate do not depend on the save step. (Batches saved at the solver's steps, far apart,
+    also polish each feature on the solution itself: ``simulate_batch``.) A feature that does not
+    exist is NaN, with its flag False.
     """
     return _metrics_jit(run)
