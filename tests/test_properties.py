@@ -1,6 +1,7 @@
 """Property tests (hypothesis) over wide Body/Shoe/v0 draws: what must hold for every member.
 
-Ranges: every Body and Shoe field 0.3x-3x its Table 1 / Table 2 (hard shoe) value, v0 0.05-3 m/s.
+Ranges: every Body and Shoe field 0.3x-3x its Table 1 / Table 2 (hard shoe) value (the exponents
+b, d, e at most 4, their valid range), v0 0.05-3 m/s.
 Each example draws a batch of members, so that the compiled shapes (a vmapped simulate of 4, a
 batch chunk of 4) are compiled once for the whole test.
 """
@@ -22,7 +23,9 @@ FLAGS = {"impact_peak": "has_impact_peak", "impact_time": "has_impact_peak", "lo
          "contact_time": "took_off"}  # fmt: skip
 TIMES = ("impact_time", "active_time", "contact_time")
 
-member = st.tuples(*[st.floats(0.3, 3.0) for _ in NAMES], st.floats(0.05, 3.0))
+# Scales of each field; the contact law's exponents b, d, e are valid up to 4 (so b stops at 2.9x).
+member = st.tuples(*[st.floats(0.3, min(3.0, 4.0 / BASE[n]) if n in "bde" else 3.0) for n in NAMES],
+                   st.floats(0.05, 3.0))  # fmt: skip
 
 
 @jax.jit
