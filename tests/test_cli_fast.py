@@ -30,7 +30,7 @@ CASES = [
     (["simulate", "--set", "m1=0"], 2, "m1 must be finite and > 0 kg, got 0"),
     (["simulate", "--set", "q=1"], 2, "unknown parameter 'q'"),
     (["simulate", "--v0", "-0.6"], 2, "v0 must be finite and >= 0 m/s, got -0.6"),
-    (["simulate", "--t1", "0"], 2, "t1 must be finite and > 0 s"),
+    (["simulate", "--t1", "0"], 2, "--t1 must be at least 0.0001 s"),
     (["simulate", "--plot", "grf.pdf"], 2, "its name must end in .png"),
     (["sensitivity", "--metrics", "peak"], 2, "unknown metric 'peak'"),
     (["sweep", "v0=1:2"], 2, "cannot parse"),

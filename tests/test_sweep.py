@@ -184,7 +184,7 @@ def test_bad_sweep_arguments_raise_one_line_errors(tmp_path):
     out = tmp_path / "runs" / "run"  # out= is created with its parents, like mkdir -p
     v0s = [0.5, 0.6, 0.7, 0.8]
     wj.sweep(v0=v0s, out=out, chunk_size=CHUNK)
-    assert {p.name for p in out.iterdir()} == {"manifest.json", "chunk_000000.npz"}
+    assert {p.name for p in out.iterdir()} == {".lock", "manifest.json", "chunk_000000.npz"}  # .lock: the folder claim
     with pytest.raises(ValueError, match="already holds a sweep"):
         wj.sweep(v0=v0s, out=out, chunk_size=CHUNK)
     with pytest.raises(ValueError, match="different sweep"):

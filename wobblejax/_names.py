@@ -88,3 +88,7 @@ def check_field(name: str, values) -> None:
     """The range check of one Body or Shoe field (a one-line ValueError naming it)."""
     low, low_open, high = FIELD_RANGES[name]
     check_range(name, values, {**BODY_UNITS, **SHOE_UNITS}[name], low=low, low_open=low_open, high=high)
+
+#: simulate's default save step (s, 0.1 ms) and the most save times it allocates (t1 / save_dt).
+DEFAULT_SAVE_DT = 1e-4
+MAX_SAVES = 10_000_000

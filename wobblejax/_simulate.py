@@ -43,10 +43,10 @@ def raise_on_failure(outputs, status, messages: dict[int, str]):
 
 DEFAULT_RTOL = 1e-7
 DEFAULT_ATOL = 1e-10
-DEFAULT_SAVE_DT = 1e-4  # s (0.1 ms)
+from ._names import DEFAULT_SAVE_DT as DEFAULT_SAVE_DT  # noqa: E402  (s, 0.1 ms; plain Python, for the CLI)
 DEFAULT_MAX_STEPS = 20_000
 #: Most saved samples of one run: 1e7 states are 640 MB (t1 up to 1000 s at 0.1 ms).
-MAX_SAVES = 10_000_000
+from ._names import MAX_SAVES as MAX_SAVES  # noqa: E402
 #: First solver step (s). At touchdown x1 = 0, where the contact law's x^d (d < 1) has an unbounded
 #: derivative: diffrax's initial-step heuristic sees F = 0 there and starts with 0.2-1.6 ms, and
 #: the error estimate of a step across that singular start understates its error (the impact peak

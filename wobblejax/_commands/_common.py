@@ -58,7 +58,7 @@ def finite_float(option: str):
 
 def _t1(text: str) -> float:
     """--t1 (s): at least one 0.1 ms sample step, and few enough samples to allocate."""
-    from .._simulate import DEFAULT_SAVE_DT, MAX_SAVES
+    from .._names import DEFAULT_SAVE_DT, MAX_SAVES
 
     value = finite_float("--t1")(text)
     if not value >= DEFAULT_SAVE_DT:
