@@ -55,10 +55,12 @@ def test_metrics_match_reference_at_random_parameters(seed):
     _assert_metrics_close(m, expected)
 
 
-@pytest.mark.parametrize("change, v0", [(dict(b=0.75), 1.0), (dict(b=0.67, e=0.31), 1.0)])
+@pytest.mark.parametrize("change, v0", [(dict(b=0.75), 1.0), (dict(b=0.67, e=0.31), 1.0), (dict(d=0.375), 1.0)])
 def test_impact_within_a_few_samples_of_touchdown_matches_reference(change, v0):
-    """Impacts at 1.1 and 0.75 ms: on the 0.1 ms grid alone the maximum loading rate was 44% and
-    76% high and the impact time 2.6% early (issue 15); the fine first 2 ms must hold the contract."""
+    """Impacts at 1.1, 0.75 and 0.92 ms: on the 0.1 ms grid alone the maximum loading rate was 44% and
+    76% high and the impact time 2.6% early (issue 15); the fine first 2 ms must hold the contract.
+    With d = 0.375 the 20% level comes 6 us after touchdown: on uniform 10 us fine samples the
+    maximum loading rate was 2.3x the reference's (the property test found it)."""
     expected = ref.metrics(shoe={**ref.HARD, **change}, v0=v0, with_max_loading_rate=True)
     shoe = wj.replace(wj.Shoe.hard(), **change)
     for save_dt in (1e-4, 5e-4):  # and independent of the save step
@@ -66,7 +68,7 @@ def test_impact_within_a_few_samples_of_touchdown_matches_reference(change, v0):
         assert float(m.impact_peak) == pytest.approx(expected["impact_peak"], rel=1e-5), save_dt
         assert abs(float(m.impact_time) - expected["impact_time"]) < 10e-6, save_dt
         assert float(m.max_loading_rate) == pytest.approx(expected["max_loading_rate"], rel=1e-5), save_dt
-        if save_dt == 1e-4:  # the contact time (2.3 and 1.6 ms) is refined on the samples: save-step bound
+        if save_dt == 1e-4 and "contact_time" in expected:  # the contact time (2.3 and 1.6 ms) is refined on the samples: save-step bound
             assert abs(float(m.contact_time) - expected["contact_time"]) < 10e-6, save_dt
         np.testing.assert_allclose(m.loading_rate, expected["impact_peak"] / expected["impact_time"], rtol=2e-5)
 

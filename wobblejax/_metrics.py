@@ -340,19 +340,30 @@ def _fine_window(run: Run, fns, has_imp, took_off, impact_time, impact_peak, max
     t_fine, peak_fine, *_ = _refine_max(ts, j_imp, peak_at)
     inside = has_imp & found & (i_imp + 2 < n)  # the peak, with a sample after it, in the window
     impact_time, impact_peak = jnp.where(inside, t_fine, impact_time), jnp.where(inside, peak_fine, impact_peak)
-    rate, t_hi = _band_rate(ts, f, df, at, impact_peak, jnp.arange(n) < j_imp)
+    fine = eqx.tree_at(lambda r: (r.ts, r.states), run, (ts, states))
+    rate, t_hi = _band_rate(fine, fns, f, df, at, impact_peak, jnp.arange(n) < j_imp)
     use_rate = inside & (t_hi < ts[-1])
     t_off, off_fine = _take_off(ts, f, df, lambda k: at(k)[2], jnp.arange(n) > i_imp)
     contact_time = jnp.where(inside & took_off & off_fine, t_off, contact_time)
     return impact_time, impact_peak, jnp.where(use_rate, rate, max_rate), contact_time
 
 
-def _band_rate(ts, f, df, at, impact_peak, rising):
-    """The largest dF/dt over the 20-80% band of the rise (interpolant only), and the 80% time."""
+def _band_rate(run: Run, fns, f, df, at, impact_peak, rising):
+    """The largest dF/dt over the 20-80% band of the rise on ``run``'s samples, and the 80% time.
+
+    The band's edges are polished on the solution (``_polish``): the 20% level can lie inside the
+    first sample interval after touchdown, where ``x^d`` (d < 1) leaves no interpolant accurate
+    (d = 0.375 at v0 = 1 m/s: 20% at 6 us; the interpolant's slope there was 2.3x the true one).
+    """
+    ts = run.ts
     lo, hi = LOADING_BAND
     ddf_at = lambda k: at(k)[2]  # noqa: E731
-    t_lo, rate_lo, has_lo, _ = _crossing(ts, f, df, ddf_at, lo * impact_peak, rising)
-    t_hi, rate_hi, has_hi, _ = _crossing(ts, f, df, ddf_at, hi * impact_peak, rising)
+    t_lo, _, has_lo, i_lo = _crossing(ts, f, df, ddf_at, lo * impact_peak, rising)
+    t_hi, _, has_hi, i_hi = _crossing(ts, f, df, ddf_at, hi * impact_peak, rising)
+    i, t_edge = jnp.stack([i_lo, i_hi]), jnp.stack([t_lo, t_hi])
+    level = jnp.stack([lo * impact_peak, hi * impact_peak])
+    t_edge, _, rate_edge = jax.vmap(lambda *a: _polish(run, fns, *a, order=0))(i, t_edge, level)
+    (t_lo, t_hi), (rate_lo, rate_hi) = t_edge, jnp.where(jnp.stack([has_lo, has_hi]), rate_edge, -jnp.inf)
     in_band = (ts >= t_lo) & (ts <= t_hi)
     j_rate = jnp.argmax(jnp.where(in_band, df, -jnp.inf))
     t_in, rate_in, *_ = _refine_max(ts, j_rate, lambda k: at(k)[1:])

@@ -58,6 +58,9 @@ INITIAL_STEP = 1e-6
 #: 10 us kept them within 1.5e-7 of a tight solve where 0.1 ms missed by 76%.
 FINE_WINDOW = 2e-3
 FINE_DT = 1e-5
+#: ... and FINE_HEAD more in the first of those intervals, geometrically from FINE_FIRST of it: with d < 1
+#: the rise ``x^d`` is singular at touchdown (d = 0.375 at 1 m/s reaches 20% of the impact peak at 6 us).
+FINE_FIRST, FINE_HEAD = 1e-2, 48
 
 
 class Run(eqx.Module):
@@ -140,7 +143,9 @@ def _solve(
     ts = jnp.linspace(0.0, t1, n_save) if ts is None else ts
     saveat = diffrax.SaveAt(t0=True, steps=True) if save_steps else diffrax.SaveAt(ts=ts)
     if n_fine:
-        fine_ts = jnp.linspace(0.0, jnp.minimum(FINE_WINDOW, t1), n_fine)
+        uniform = jnp.linspace(0.0, jnp.minimum(FINE_WINDOW, t1), n_fine)
+        head = jnp.geomspace(FINE_FIRST, 1.0, FINE_HEAD + 1)[:-1] * uniform[1]
+        fine_ts = jnp.concatenate([uniform[:1], head, uniform[1:]])
         saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(ts=fine_ts)])
     solution = diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field),
