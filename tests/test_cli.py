@@ -2,6 +2,7 @@
 
 import csv
 import json
+import math
 import os
 import stat
 import subprocess
@@ -80,3 +81,120 @@ def test_reproduce_refuses_a_folder_that_is_not_a_report(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "not a wobblejax report (data.csv)" in err and len(err.strip().splitlines()) == 1
     assert (out / "data.csv").read_text() == "precious"
+
+
+# ------------------------------------------------------------------ progress, tables and figures (issue 14)
+from wobblejax import _progress  # noqa: E402
+from wobblejax import _reproduce as rep  # noqa: E402
+from wobblejax._commands._common import aligned_rows  # noqa: E402
+
+
+def test_progress_line_shows_each_start_on_stderr(capsys):
+    with _progress.waiting("wobblejax fit-shoe: fitting", delay=0) as line:
+        for k in (1, 2, 3):
+            line.steps("start")(k, 3)
+    err = capsys.readouterr().err
+    for k in (1, 2, 3):
+        assert f"wobblejax fit-shoe: fitting, start {k} of 3" in err
+    with _progress.waiting("quiet", enabled=False, delay=0) as line:  # --no-progress
+        line.note("start 1 of 1")
+    assert capsys.readouterr().err == ""
+
+
+def test_aligned_rows_share_one_decimal_point_column():
+    lines = aligned_rows([("peak force", 1234.56, 1, "N"), ("restitution", 0.51234, 4, ""), ("gone", math.nan, 2, "ms")])
+    assert len({line.index(".") for line in lines[:2]}) == 1
+    assert "1234.6 " in lines[0] and "0.5123" in lines[1] and "n/a" in lines[2]
+    assert len({line.index(line.split()[-1]) for line in (lines[0], lines[2])}) == 1  # the units in one column
+
+
+def test_reproduce_console_table_is_aligned():
+    claims = [rep.Claim("Impact peak", "1353 N", "910 N", False),
+              rep.Claim("GRF vs m3 displacement, stiffness (Fig. 2b)", "two regions", "263 then 10 kN/m", True)]  # fmt: skip
+    header, first, second = rep.claims_console(claims).splitlines()
+    assert first.startswith("DIFF") and second.startswith("ok")
+    assert header.index("paper") == first.index("1353 N") == second.index("two regions")
+    assert header.index("model") == first.index("910 N") == second.index("263 then")
+
+
+@pytest.fixture(scope="module")
+def small_results():
+    """Fig. 2's runs and a two-member Fig. 3c family (the paper's rounded 1.03 and 2.04)."""
+    hard, soft = wj.simulate(wj.Body(), wj.Shoe.hard()), wj.simulate(wj.Body(), wj.Shoe.soft())
+    fam = rep.run_family("r_lm", rep.SWEEPS["fig3c"][1], [1.03, 2.04], wj.Shoe.hard())
+    return rep.Results(hard, soft, hard, {"fig3c": fam}, rep.loading_stiffness(hard))
+
+
+def _points_under_legend(fig) -> int:
+    """How many plotted points (curve samples, markers) lie under the legend's box."""
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    box = ax.get_legend().get_window_extent()
+    count = 0
+    for line in ax.lines:
+        xy = ax.transData.transform(np.column_stack([np.asarray(v, float) for v in line.get_data()]))
+        count += int(np.sum((xy[:, 0] >= box.x0) & (xy[:, 0] <= box.x1) & (xy[:, 1] >= box.y0) & (xy[:, 1] <= box.y1)))
+    return count
+
+
+def test_fig2a_marks_the_paper_and_keys_the_markers_in_a_clear_legend(small_results):
+    fig = rep.figure_2a(small_results)
+    ax = fig.axes[0]
+    stars = [line for line in ax.lines if line.get_marker() == "*"]
+    assert len(stars) == 1 and "1353 N" in stars[0].get_label()
+    assert (float(stars[0].get_xdata()[0]), float(stars[0].get_ydata()[0])) == (23.0, 1353.0)  # ms, N
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert {"soft shoe", "hard shoe", "impact peak", "active peak"} <= set(labels)
+    assert _points_under_legend(fig) == 0
+
+
+def test_family_holds_table1_at_the_exact_ratio_and_marks_it(small_results):
+    fam = small_results.families["fig3c"]
+    assert fam.values[0] == 6.15 / 6.0 and fam.printed == [1.03, 2.04] and fam.table1 == 0
+    table1 = wj.metrics(small_results.hard)
+    assert float(fam.metrics[0].impact_peak) == pytest.approx(float(table1.impact_peak), rel=1e-9)
+    fig = rep.figure_family("fig3c", fam)
+    ax = fig.axes[0]
+    curves = [line for line in ax.lines if len(line.get_xdata()) > 10]
+    thickest = max(curves, key=lambda line: line.get_linewidth())
+    assert thickest.get_label() == "1.025 (Table 1; printed 1.03)"
+    assert sum(line.get_linewidth() == thickest.get_linewidth() for line in curves) == 1
+    assert "m1 + m2 = 12.15 kg held constant" in ax.get_title()
+    assert _points_under_legend(fig) == 0
+
+
+def test_fig2b_draws_the_loading_phase_and_lines_that_follow_the_curve(small_results):
+    run = small_results.hard
+    m = wj.metrics(run)
+    ts, f, x3 = np.asarray(run.ts), np.asarray(run.grf), np.asarray(run.states[:, 2])
+    fig = rep.figure_2b(small_results)
+    curve = fig.axes[0].lines[0]
+    x_end = float(np.interp(float(m.active_time), ts, x3)) * 1e3  # mm
+    assert float(curve.get_xdata()[-1]) == pytest.approx(x_end, abs=0.05)  # ends at the active peak
+    assert float(np.max(curve.get_ydata())) == pytest.approx(float(m.active_peak), abs=1.0)
+    loading = ts <= float(m.active_time)
+    (k1, b1, lo1, hi1), (k2, b2, lo2, hi2) = small_results.stiffness
+    assert hi1 <= float(np.interp(float(m.impact_time), ts, x3)) < lo2 < hi2 <= x_end / 1e3
+    for slope, intercept, lo, hi in small_results.stiffness:
+        part = loading & (x3 >= lo) & (x3 <= hi)
+        assert part.sum() > 10
+        assert np.max(np.abs(f[part] - (slope * x3[part] + intercept))) < 0.02 * float(m.active_peak)
+    assert k1 > 2 * k2 > 0
+
+
+def test_sweep_figure_names_its_model_and_csv_keeps_typed_values(tmp_path):
+    from wobblejax._names import METRIC_KEYS
+    from wobblejax._sweep import _FLAG_NAMES, SweepResult
+
+    grid = {"v0": np.linspace(0.2, 1.0, 5)}  # 0.6000000000000001 in the middle
+    columns = {n: np.linspace(500.0, 900.0, 5) for n in METRIC_KEYS}
+    columns.update({n: np.ones(5, bool) for n in _FLAG_NAMES}, status=np.zeros(5, int), num_steps=np.ones(5, int))
+    shoe = wj.replace(wj.Shoe.soft(), b=1.4)
+    result = SweepResult(columns, grid, (wj.Body(k1=7000.0), shoe, 0.6, 0.25, 2.0))
+    fig = result.plot()
+    title = fig._suptitle.get_text()
+    assert "k1 = 7000 N/m" in title and "soft shoe (Table 2) with b = 1.4" in title
+    result.to_csv(tmp_path / "s.csv")
+    with open(tmp_path / "s.csv") as fh:
+        rows = list(csv.reader(fh))
+    assert [row[0] for row in rows[1:]] == ["0.2", "0.4", "0.6", "0.8", "1.0"]

@@ -602,6 +602,7 @@ def fit(
     abandon: float = 10.0,
     screen: int = 5,
     merge: float = 1.0,
+    progress: Callable[[int, int], None] | None = None,
 ) -> FitResult:
     """Least-squares fit of ``residuals(params, data)`` over the parameters named in ``init``.
 
@@ -631,6 +632,7 @@ def fit(
         merge: a start that comes within ``merge`` standard deviations of the best optimum so far
             (``du^T F du < merge^2``, F the Fisher information there) is stopped: it is heading for
             the same minimum (``merge=0`` runs every start to convergence).
+        progress: called as ``progress(k, n)`` before start k of n (1-based), e.g. for a progress line.
 
     Returns:
         A :class:`FitResult`.
@@ -702,7 +704,9 @@ def fit(
     best_cost = math.inf
     p = len(names)
     ref_u, ref_info = jnp.zeros(p), jnp.zeros((p, p))
-    for u0 in u0s:
+    for k, u0 in enumerate(u0s):
+        if progress is not None:
+            progress(k + 1, len(u0s))
         radius = merge if math.isfinite(best_cost) else 0.0
         tols = jnp.asarray([ftol, xtol, gtol, abandon * best_cost, screen, radius], jnp.float64)
         out = [np.asarray(x) for x in _run_start(u0, fixed_values, data, tols, ref_u, ref_info, residuals, cfg)]

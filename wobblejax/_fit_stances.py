@@ -215,6 +215,7 @@ def fit_stances(
     seed: int = 0,
     max_iter: int = 60,
     max_factor: float = 2.0,
+    progress=None,
 ) -> StanceFit:
     """Fit shared Body/Shoe fields to several stances (see the module docstring).
 
@@ -233,6 +234,7 @@ def fit_stances(
         spread: the screen's range, a factor ``exp(+-spread)`` about the start of each free name.
         max_iter, max_factor: the fit loop's iteration limit; the interval factor above which a
             parameter is reported as poorly determined.
+        progress: ``progress(k, n)`` before the fit loop's start k of n (:func:`wobblejax._fit.fit`).
     """
     free = tuple(dict.fromkeys(free))
     unknown = [n for n in free if n not in FITTABLE or n == "v0"]
@@ -279,7 +281,7 @@ def fit_stances(
         inits.append(init)
     fixed = {n: v for n, v in base.items() if n not in free and n != "v0"}
     result = _fit.fit(_residuals, inits[0], data, transforms=transforms, fixed=fixed, starts=inits, seed=seed,
-                      max_iter=max_iter, n_obs=int(W.sum()))  # fmt: skip
+                      max_iter=max_iter, n_obs=int(W.sum()), progress=progress)  # fmt: skip
     values = dict(base)
     values.update({n: result.values[n] for n in free})
     fitted_body = Body(**{n: values[n] for n in Body.FIELDS})

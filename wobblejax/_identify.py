@@ -225,6 +225,7 @@ def fit_body(
     save_dt: float | None = None,
     max_factor: float = 2.0,
     extra_fixed: Mapping[str, float] | None = None,
+    progress=None,
 ) -> BodyFit:
     """Fit Body fields (and optionally v0, shoe fields, A_c) to a vertical GRF curve.
 
@@ -244,6 +245,7 @@ def fit_body(
         max_factor: a free parameter whose 95% interval spans more than this factor (high/low) is
             reported as not pinned down by the data.
         extra_fixed: overrides of fixed values (e.g. for a profile likelihood).
+        progress: ``progress(k, n)`` before start k of n (:func:`wobblejax._fit.fit`).
 
     Returns:
         A :class:`BodyFit`.
@@ -288,6 +290,7 @@ def fit_body(
         starts=starts,
         seed=seed,
         max_iter=max_iter,
+        progress=progress,
     )
     values = dict(base)
     values.update(result.values)

@@ -9,6 +9,9 @@ import numpy as np
 from ._metrics import Metrics, metrics
 from ._simulate import Run
 
+#: Legend labels of the peak markers (▼, ● in ``plot_grf``): the key sits in the legend, not over a curve.
+IMPACT_KEY, ACTIVE_KEY = "impact peak", "active peak"
+
 
 def _pyplot():
     import matplotlib
@@ -29,56 +32,111 @@ def plot_grf(
     mark_peaks: bool = True,
     ax=None,
     colors=None,
+    highlight: int | None = None,
+    points: Sequence[tuple[float, float, str]] = (),
 ):
-    """GRF (N) against time (ms) for several runs; impact and active peaks marked. Returns the figure."""
+    """GRF (N) against time (ms) for several runs; impact (▼) and active (●) peaks marked, their key
+    in the legend. ``highlight``: index of a run drawn thicker (e.g. the Table 1 member of a family);
+    ``points``: ``(t s, F N, label)`` reference values (e.g. the paper's) drawn as black stars.
+    Returns the figure."""
+    from matplotlib.lines import Line2D
+
     plt = _pyplot()
     fig = ax.figure if ax is not None else plt.subplots(figsize=(7, 4.2), layout="constrained")[1].figure
     ax = ax or fig.axes[0]
     cmap = plt.get_cmap("viridis")
     colors = colors or [cmap(0.1 + 0.8 * i / max(len(runs) - 1, 1)) for i in range(len(runs))]
-    for run, label, color in zip(runs, labels, colors):
-        ax.plot(np.asarray(run.ts) * 1e3, np.asarray(run.grf), color=color, lw=1.6, label=label)
+    for k, (run, label, color) in enumerate(zip(runs, labels, colors, strict=True)):
+        thick = k == highlight
+        ax.plot(np.asarray(run.ts) * 1e3, np.asarray(run.grf), color=color, lw=2.6 if thick else 1.4, label=label,
+                zorder=3 if thick else 2)  # fmt: skip
         if mark_peaks:
-            m = metrics(run)
-            _mark(ax, m, color)
+            _mark(ax, metrics(run), color)
+    for t, f, label in points:
+        ax.plot(t * 1e3, f, "*", color="k", ms=11, zorder=5, label=label)
     ax.set_xlabel("time since touchdown (ms)")
     ax.set_ylabel("vertical ground reaction force (N)")
     ax.set_xlim(0, float(np.asarray(runs[0].ts)[-1]) * 1e3)
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
     if title:
-        ax.set_title(title, fontsize=11)
-    ax.legend(title=legend_title or None, fontsize=8, title_fontsize=8, loc="lower right", frameon=False)
+        ax.set_title(wrap(title), fontsize=10)
+    handles, names = ax.get_legend_handles_labels()
+    if mark_peaks:
+        key = dict(color="0.45", ls="none", mec="k", mew=0.5)
+        handles += [Line2D([], [], marker="v", ms=6, **key), Line2D([], [], marker="o", ms=5, **key)]
+        names += [IMPACT_KEY, ACTIVE_KEY]
+    ax.legend(handles, names, title=legend_title or None, fontsize=8, title_fontsize=8, loc="lower right",
+              frameon=True, framealpha=0.9, edgecolor="none")  # fmt: skip
     return fig
+
+
+def wrap(text: str, width: int = 90) -> str:
+    """Each line of a title wrapped at ``width`` characters (a long model description stays in the figure)."""
+    import textwrap
+
+    return "\n".join(textwrap.fill(line, width) for line in text.split("\n"))
 
 
 def _mark(ax, m: Metrics, color) -> None:
     if bool(m.has_impact_peak):
-        ax.plot(float(m.impact_time) * 1e3, float(m.impact_peak), "v", color=color, ms=6, mec="k", mew=0.5)
+        ax.plot(float(m.impact_time) * 1e3, float(m.impact_peak), "v", color=color, ms=6, mec="k", mew=0.5, zorder=4)
     if bool(m.has_active_peak):
-        ax.plot(float(m.active_time) * 1e3, float(m.active_peak), "o", color=color, ms=5, mec="k", mew=0.5)
+        ax.plot(float(m.active_time) * 1e3, float(m.active_peak), "o", color=color, ms=5, mec="k", mew=0.5, zorder=4)
 
 
-def add_peak_legend_note(ax) -> None:
-    """A small note explaining the markers."""
-    ax.text(
-        0.99, 0.99, "▼ impact peak   ● active peak", transform=ax.transAxes, ha="right", va="top", fontsize=8,
-        color="0.3",
-    )  # fmt: skip
+def loading_end(run: Run, m: Metrics | None = None) -> int:
+    """Index of the last sample of the loading phase (Fig. 2b): the active peak, the GRF's maximum
+    after the impact; without one, the lowest point of m3."""
+    m = metrics(run) if m is None else m
+    ts = np.asarray(run.ts)
+    if bool(m.has_active_peak):
+        return int(min(np.searchsorted(ts, float(m.active_time)), len(ts) - 1))
+    return int(np.argmax(np.asarray(run.states[:, 2])))
 
 
 def plot_grf_displacement(run: Run, *, mass_index: int = 2, title: str = "", ax=None):
-    """GRF (N) against the downward displacement (mm) of one mass (default m3, Fig. 2b), loading phase."""
+    """GRF (N) against the downward displacement (mm) of one mass (default m3, Fig. 2b), over the
+    loading phase (touchdown to the active peak, :func:`loading_end`), peaks marked as in
+    :func:`plot_grf`."""
     plt = _pyplot()
-    fig = ax.figure if ax is not None else plt.subplots(figsize=(6, 4.2), layout="constrained")[1].figure
+    fig = ax.figure if ax is not None else plt.subplots(figsize=(6.4, 4.4), layout="constrained")[1].figure
     ax = ax or fig.axes[0]
-    x = np.asarray(run.states[:, mass_index]) * 1e3
-    f = np.asarray(run.grf)
-    loading = slice(0, int(np.argmax(x)) + 1)  # until the mass reaches its lowest point
-    ax.plot(x[loading], f[loading], color="C3", lw=1.8)
+    m = metrics(run)
+    end = loading_end(run, m)
+    ts = np.asarray(run.ts)
+    x = np.asarray(run.states[: end + 1, mass_index]) * 1e3
+    f = np.asarray(run.grf)[: end + 1]
+    ax.plot(x, f, color="C3", lw=1.8, label="model, touchdown to the active peak")
+    for has, t, marker, name in ((m.has_impact_peak, m.impact_time, "v", IMPACT_KEY),
+                                 (m.has_active_peak, m.active_time, "o", ACTIVE_KEY)):  # fmt: skip
+        if bool(has):
+            xs = np.interp(float(t), ts[: end + 1], x)
+            fs = np.interp(float(t), ts[: end + 1], f)
+            ax.plot(xs, fs, marker, color="C3", mec="k", mew=0.5, ms=6, ls="none", label=name, zorder=4)
     ax.set_xlabel(f"downward displacement of m{mass_index + 1} (mm)")
     ax.set_ylabel("vertical ground reaction force (N)")
+    ax.set_xlim(left=min(0.0, float(x.min())))
+    ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
     if title:
         ax.set_title(title, fontsize=11)
     return fig
+
+
+def describe_model(body, shoe) -> str:
+    """``Table 1 body, hard shoe (Table 2)``, naming every field that differs from the tables, for a
+    figure's title (e.g. ``Table 1 body with k1 = 7000 N/m, soft shoe (Table 2) with b = 1.4``)."""
+    from ._names import BODY_UNITS, SHOE_UNITS
+    from ._params import Body, Shoe
+
+    def changed(obj, ref, units):
+        out = [f"{n} = {float(getattr(obj, n)):.4g} {units[n]}".rstrip() for n in units
+               if not np.isclose(float(getattr(obj, n)), float(getattr(ref, n)), rtol=1e-9, atol=0)]  # fmt: skip
+        return f" with {', '.join(out)}" if out else ""
+
+    hard, soft = Shoe.hard(), Shoe.soft()
+    # the nearer table shoe is the base: the one fewer fields differ from
+    n_diff = lambda ref: sum(not np.isclose(float(getattr(shoe, n)), float(getattr(ref, n))) for n in SHOE_UNITS)  # noqa: E731
+    base, name = (soft, "soft") if n_diff(soft) < n_diff(hard) else (hard, "hard")
+    return f"Table 1 body{changed(body, Body(), BODY_UNITS)}, {name} shoe (Table 2){changed(shoe, base, SHOE_UNITS)}"

@@ -6,31 +6,71 @@ import contextlib
 import sys
 import threading
 
+#: Seconds a wait runs before its line appears (a module constant, so tests can set it to 0).
+DELAY = 2.0
+
+
+class Line:
+    """The text of one waiting line: ``desc``, then the step the wait is at (``note``)."""
+
+    def __init__(self, desc: str):
+        self.desc, self.step = desc, ""
+        self.bar = None
+        self._lock = threading.Lock()
+
+    @property
+    def text(self) -> str:
+        return f"{self.desc}, {self.step}" if self.step else self.desc
+
+    def note(self, step: str) -> None:
+        """Say what step the wait is at (e.g. ``start 2 of 4``); shown at once if the line is up."""
+        with self._lock:
+            self.step = step
+            if self.bar is not None:
+                self.bar.set_description_str(self.text)
+
+    def steps(self, what: str):
+        """A ``(k, n)`` callback that notes ``{what} k of n`` (for ``fit(..., progress=)``)."""
+        return lambda k, n: self.note(f"{what} {k} of {n}")
+
 
 @contextlib.contextmanager
-def waiting(desc: str, enabled: bool = True, delay: float = 2.0, every: float = 0.5):
-    """While the block runs, after ``delay`` s, a line ``desc: 00:03`` on stderr, updated every
-    ``every`` s and removed at the end. For one long call (a compile, a fit) that cannot report
-    steps of its own; nothing is shown if it ends within ``delay``."""
+def waiting(desc: str, enabled: bool = True, delay: float | None = None, every: float = 0.5):
+    """While the block runs, after ``delay`` s (``DELAY``), a line ``desc: 00:03`` on stderr,
+    updated every ``every`` s and removed at the end. For one long call (a compile, a fit) that
+    cannot report steps of its own, or that reports them through the yielded :class:`Line`
+    (``line.note("start 2 of 4")``); nothing is shown if it ends within ``delay``."""
+    line = Line(desc)
     if not enabled:
-        yield
+        yield line
         return
+    delay = DELAY if delay is None else delay
     stop = threading.Event()
 
-    def show():
-        if stop.wait(delay):
-            return
+    def open_bar():
         from tqdm import tqdm
 
-        bar = tqdm(total=None, desc=desc, bar_format="{desc}: {elapsed}", file=sys.stderr, leave=False)
+        with line._lock:
+            line.bar = tqdm(total=None, desc=line.text, bar_format="{desc}: {elapsed}", file=sys.stderr, leave=False)
+
+    def show():
+        if line.bar is None:
+            if stop.wait(delay):
+                return
+            open_bar()
         while not stop.wait(every):
-            bar.refresh()
-        bar.close()
+            line.bar.refresh()
+        with line._lock:
+            line.bar.close()
+            line.bar = None
+
+    if delay <= 0:
+        open_bar()  # at once, before the block's first step
 
     thread = threading.Thread(target=show, daemon=True)
     thread.start()
     try:
-        yield
+        yield line
     finally:
         stop.set()
         thread.join()

@@ -24,7 +24,7 @@ T1 = 0.25  # s, "the first 250 ms after touchdown" (section 2)
 V0 = 0.6  # m/s (section 2)
 CONTACT_T1 = 0.6  # s, long enough to see the paper's 380 ms contact time, if the model takes off
 
-#: The one-at-a-time sweeps of section 2 (hard shoe). "m5" in the text is m4 (Fig. 3e caption).
+#: The one-at-a-time sweeps of section 2 (hard shoe), values as printed. "m5" in the text is m4 (Fig. 3e caption).
 SWEEPS = {
     "fig2c": ("v0", "touchdown velocity v0 (m/s)", [0.2, 0.4, 0.6, 0.8, 1.0]),
     "fig3a": ("m1", "lower rigid mass m1 (kg)", [2.15, 4.15, 6.15, 8.15, 10.15]),
@@ -34,17 +34,37 @@ SWEEPS = {
     "fig3e": ("m4", "upper wobbling mass m4 (kg)", [38.34, 44.34, 50.34, 56.34, 62.34]),
     "fig3f": ("r_um", "upper mass ratio r_um = m3/m4", [0.12, 0.25, 0.42, 0.64]),
 }
+#: The mass-ratio sweeps hold these sums constant (section 2).
+RATIO_TOTALS = {"r_lm": ("m1", "m2"), "r_um": ("m3", "m4")}
+
+
+def table1_value(param: str) -> float:
+    """The value of a swept quantity in Table 1 (v0: section 2's 0.6 m/s); ratios exact (m1/m2 = 1.025)."""
+    body = Body()
+    if param == "v0":
+        return V0
+    if param in RATIO_TOTALS:
+        top, bottom = RATIO_TOTALS[param]
+        return float(getattr(body, top)) / float(getattr(body, bottom))
+    return float(getattr(body, param))
 
 
 @dataclass
 class Family:
-    """Runs of one sweep: parameter name, axis label, values, runs and their metrics."""
+    """Runs of one sweep: parameter name, axis label, values (as simulated), runs and their metrics.
+
+    ``printed`` are the paper's values; they differ from ``values`` only where the paper rounds
+    Table 1's mass ratio (1.03 for m1/m2 = 1.025, 0.25 for m3/m4 = 0.2499): that member is run at
+    the exact ratio, so the family holds the Table 1 run itself. ``table1``: its index (or None).
+    """
 
     name: str
     label: str
     values: list[float]
     runs: list[Run]
     metrics: list[Metrics]
+    printed: list[float] = field(default_factory=list)
+    table1: int | None = None
 
     def series(self, metric: str) -> np.ndarray:
         return np.array([float(getattr(m, metric)) for m in self.metrics])
@@ -52,6 +72,22 @@ class Family:
     def increments(self, metric: str = "impact_peak") -> np.ndarray:
         """Change of a metric between consecutive sweep values (N)."""
         return np.diff(self.series(metric))
+
+    def value_label(self, k: int) -> str:
+        """``1.025 (Table 1; printed 1.03)``, ``6.15 (Table 1)`` or ``8.15``."""
+        value, printed = self.values[k], (self.printed or self.values)[k]
+        if k != self.table1:
+            return f"{value:g}"
+        return f"{value:.4g} (Table 1; printed {printed:g})" if value != printed else f"{value:g} (Table 1)"
+
+    @property
+    def held(self) -> str:
+        """``m1 + m2 = 12.15 kg held constant`` for a mass-ratio family, else ``""``."""
+        if self.name not in RATIO_TOTALS:
+            return ""
+        top, bottom = RATIO_TOTALS[self.name]
+        total = float(getattr(Body(), top)) + float(getattr(Body(), bottom))
+        return f"{top} + {bottom} = {total:g} kg held constant"
 
 
 @dataclass
@@ -88,26 +124,57 @@ def _member(param: str, value: float) -> tuple[Body, float]:
 
 
 def run_family(param: str, label: str, values, shoe: Shoe, *, t1: float = T1) -> Family:
+    """Simulate each value; a printed value within 1% of Table 1's (a rounded ratio) runs at Table 1's."""
+    target = table1_value(param)
+    used = [target if abs(v / target - 1) < 0.01 else float(v) for v in values]
+    table1 = next((k for k, v in enumerate(used) if v == target), None)
     runs = []
-    for value in values:
+    for value in used:
         body, v0 = _member(param, value)
         runs.append(simulate(body, shoe, v0=v0, t1=t1))
-    return Family(param, label, list(values), runs, [metrics(r) for r in runs])
+    return Family(param, label, used, runs, [metrics(r) for r in runs], list(values), table1)
+
+
+#: A stretch of the GRF-displacement curve counts as straight while its local slope dF/dx varies by
+#: at most this factor (max/min).
+STRAIGHT_FACTOR = 1.2
+
+
+def straightest(x: np.ndarray, f: np.ndarray) -> tuple[int, int]:
+    """(i, j): the longest stretch x[i]..x[j] (in x) over which the local slope dF/dx of a curve is
+    positive and varies by at most ``STRAIGHT_FACTOR``; x increasing."""
+    slope = np.gradient(f, x)
+    best = (0, 0)
+    for i in range(len(x) - 1):
+        if not slope[i] > 0:
+            continue
+        hi, lo = np.maximum.accumulate(slope[i:]), np.minimum.accumulate(slope[i:])
+        ok = (lo > 0) & (hi <= STRAIGHT_FACTOR * lo)
+        j = i + (len(ok) - 1 if ok.all() else int(np.argmin(ok)) - 1)
+        if x[j] - x[i] > x[best[1]] - x[best[0]]:
+            best = (i, j)
+    return best
 
 
 def loading_stiffness(run: Run) -> tuple[tuple[float, float, float, float], ...]:
-    """Slopes (N/m) of GRF against m3's displacement (Fig. 2b): touchdown to impact peak, and from the
-    following GRF minimum to m3's lowest point. Least-squares lines over each region, returned as
+    """Slopes (N/m) of GRF against m3's displacement in the loading phase (Fig. 2b, touchdown to the
+    active peak): region 1 from touchdown to the impact peak, region 2 from the following GRF
+    minimum to the active peak. Each is a least-squares line over the region's straight part (the
+    longest stretch where dF/dx3 varies by at most ``STRAIGHT_FACTOR``), returned as
     (slope N/m, intercept N, x3 from m, x3 to m) per region."""
+    from ._plot import loading_end
+
     m = metrics(run)
     ts, f, x3 = np.asarray(run.ts), np.asarray(run.grf), np.asarray(run.states[:, 2])
-    idx = np.arange(len(ts))
-    bottom = int(np.argmax(x3))
-    first = ts <= float(m.impact_time)
-    i_min = int(np.argmin(np.where((ts > float(m.impact_time)) & (idx < bottom), f, np.inf)))
-    second = (idx >= i_min) & (idx <= bottom)
-    return tuple(tuple(np.polyfit(x3[region], f[region], 1)) + (x3[region].min(), x3[region].max())
-                 for region in (first, second))  # fmt: skip
+    end = loading_end(run, m)
+    i_peak = int(np.searchsorted(ts, float(m.impact_time)))
+    i_min = i_peak + int(np.argmin(f[i_peak : end + 1]))
+    out = []
+    for lo, hi in ((0, i_peak), (i_min, end)):
+        i, j = straightest(x3[lo : hi + 1], f[lo : hi + 1])
+        part = slice(lo + i, lo + j + 1)
+        out.append(tuple(float(c) for c in np.polyfit(x3[part], f[part], 1)) + (float(x3[part][0]), float(x3[part][-1])))
+    return tuple(out)
 
 
 def run_experiments(progress: Callable[[str], None] = lambda s: None) -> Results:
@@ -155,8 +222,9 @@ def check_claims(r: Results) -> list[Claim]:
     k1, k2 = (region[0] for region in r.stiffness)
     claims.append(Claim("GRF vs m3 displacement: two stiffness regions (Fig. 2b)", "two regions",
                         f"{k1 / 1e3:.0f} then {k2 / 1e3:.0f} kN/m", max(k1, k2) > 2 * min(k1, k2),
-                        "least-squares slopes before the impact peak and after the following minimum; "
-                        "'two regions' if one is over twice the other"))  # fmt: skip
+                        "least-squares slopes over the straight part (local slope within a factor "
+                        f"{STRAIGHT_FACTOR:g}) of touchdown to impact peak and of the following minimum to the "
+                        "active peak; 'two regions' if one is over twice the other"))  # fmt: skip
     v0_inc = fam["fig2c"].increments()
     claims.append(Claim("v0 0.2 to 1.0 m/s: impact peak increments (Fig. 2c)", "up to 222 N",
                         f"up to {v0_inc.max():.0f} N ({_range(v0_inc)})", abs(v0_inc.max() / 222 - 1) < 0.1,
@@ -201,8 +269,56 @@ def check_claims(r: Results) -> list[Claim]:
 
 
 # ----------------------------------------------------------------------------------------------- figures
+#: The paper's hard-shoe impact peak (section 3, Fig. 2a): 1353 N at about 23 ms.
+PAPER_IMPACT = (0.023, 1353.0)
+
+
+def figure_2a(r: Results):
+    """The soft and hard shoes' GRF, with the paper's hard-shoe impact peak beside them."""
+    from ._plot import plot_grf
+
+    t, f = PAPER_IMPACT
+    return plot_grf([r.soft, r.hard], ["soft shoe", "hard shoe"], colors=["C0", "C3"],
+                    points=[(t, f, f"paper, hard shoe: {f:.0f} N at about {1e3 * t:.0f} ms")],
+                    title=f"Fig. 2a: soft vs hard shoe (Table 1 body, v0 = {V0} m/s)")  # fmt: skip
+
+
+def figure_2b(r: Results):
+    """GRF against m3's displacement over the loading phase; each region's fitted line drawn across
+    the region (black), over the stretch it was fitted to (grey band)."""
+    from ._plot import loading_end, plot_grf_displacement
+
+    fig = plot_grf_displacement(r.hard, title="Fig. 2b: GRF vs m3 displacement, loading phase, hard shoe")
+    ax = fig.axes[0]
+    m = metrics(r.hard)
+    x3 = np.asarray(r.hard.states[:, 2])
+    ts = np.asarray(r.hard.ts)
+    regions = ((0.0, float(np.interp(float(m.impact_time), ts, x3))), (r.stiffness[1][2], r.stiffness[1][3]))
+    if bool(m.has_active_peak):  # region 2 runs on to the active peak
+        regions = (regions[0], (r.stiffness[1][2], float(np.interp(float(m.active_time), ts, x3))))
+    for (slope, intercept, lo, hi), (a, b), ls in zip(r.stiffness, regions, ("--", ":"), strict=True):
+        x = np.linspace(lo, hi, 20)
+        ax.plot(x * 1e3, slope * x + intercept, "-", color="0.5", lw=7, alpha=0.35, solid_capstyle="butt", zorder=1)
+        x = np.linspace(min(a, lo), max(b, hi), 40)
+        ax.plot(x * 1e3, slope * x + intercept, ls, color="k", lw=1.3, zorder=3,
+                label=f"slope {slope / 1e3:.0f} kN/m, fitted over {1e3 * lo:.1f}-{1e3 * hi:.1f} mm")  # fmt: skip
+    ax.set_ylim(0, 1.08 * float(np.max(np.asarray(r.hard.grf)[: loading_end(r.hard, m) + 1])))
+    ax.legend(frameon=False, fontsize=8, loc="lower right", title_fontsize=8,
+              title=f"grey: the straight part (dF/dx3 varies by under a factor {STRAIGHT_FACTOR:g})")  # fmt: skip
+    return fig
+
+
+def figure_family(key: str, fam: Family):
+    """One sweep's GRF curves, the Table 1 member thicker, a mass ratio's constant sum named."""
+    from ._plot import plot_grf
+
+    held = f" ({fam.held})" if fam.held else ""
+    return plot_grf(fam.runs, [fam.value_label(k) for k in range(len(fam.runs))], legend_title=fam.label,
+                    highlight=fam.table1, title=f"Fig. {key[3:]}: {fam.label}, hard shoe{held}")  # fmt: skip
+
+
 def _figures(r: Results, out: Path) -> dict[str, str]:
-    from ._plot import _pyplot, add_peak_legend_note, plot_grf, plot_grf_displacement
+    from ._plot import _pyplot
 
     plt = _pyplot()
     files = {}
@@ -212,21 +328,10 @@ def _figures(r: Results, out: Path) -> dict[str, str]:
         plt.close(fig)
         files[name.split(".")[0]] = name
 
-    fig = plot_grf([r.soft, r.hard], ["soft shoe", "hard shoe"], colors=["C0", "C3"],
-                   title="Fig. 2a: soft vs hard shoe (Table 1 body, v0 = 0.6 m/s)")  # fmt: skip
-    add_peak_legend_note(fig.axes[0])
-    save(fig, "fig2a.png")
-    fig = plot_grf_displacement(r.hard, title="Fig. 2b: GRF vs m3 displacement, loading phase, hard shoe")
-    for (slope, intercept, lo, hi), ls in zip(r.stiffness, ("--", ":")):
-        x = np.linspace(lo, hi, 20)
-        fig.axes[0].plot(x * 1e3, slope * x + intercept, ls, color="k", lw=1.2, label=f"slope {slope / 1e3:.0f} kN/m")
-    fig.axes[0].legend(frameon=False, fontsize=8, loc="lower right")
-    save(fig, "fig2b.png")
+    save(figure_2a(r), "fig2a.png")
+    save(figure_2b(r), "fig2b.png")
     for key, fam in r.families.items():
-        fig = plot_grf(fam.runs, [f"{v:g}" for v in fam.values], legend_title=fam.label,
-                       title=f"Fig. {key[3:]}: {fam.label}, hard shoe")  # fmt: skip
-        add_peak_legend_note(fig.axes[0])
-        save(fig, f"{key}.png")
+        save(figure_family(key, fam), f"{key}.png")
     return files
 
 
@@ -243,10 +348,19 @@ def claims_table(claims: list[Claim]) -> str:
     return _table(rows, ["statement (section 3)", "paper", "model (Tables 1, 2 as printed)", "", "note"])
 
 
+def claims_console(claims: list[Claim]) -> str:
+    """The published-vs-model table for the terminal: one aligned row per statement."""
+    rows = [("", "statement", "paper", "model")]
+    rows += [("ok" if c.agrees else "DIFF", c.what, c.paper, c.model) for c in claims]
+    widths = [max(len(row[i]) for row in rows) for i in range(3)]
+    return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(row[:3], widths, strict=True)) + "  " + row[3]
+                     for row in rows)  # fmt: skip
+
+
 def _family_table(fam: Family) -> str:
     rows = []
-    for value, m in zip(fam.values, fam.metrics):
-        rows.append([f"{value:g}", f"{float(m.impact_peak):.1f}", f"{1e3 * float(m.impact_time):.2f}",
+    for k, m in enumerate(fam.metrics):
+        rows.append([fam.value_label(k), f"{float(m.impact_peak):.1f}", f"{1e3 * float(m.impact_time):.2f}",
                      f"{float(m.active_peak):.1f}", f"{1e3 * float(m.active_time):.1f}",
                      f"{float(m.loading_rate) / 1e3:.1f}"])  # fmt: skip
     return _table(rows, [fam.label, "impact peak (N)", "at (ms)", "active peak (N)", "at (ms)", "loading rate (kN/s)"])
@@ -309,7 +423,8 @@ def write_report(r: Results, out: str | os.PathLike = "wobblejax-report") -> Pat
             "",
         ]
         for key, fam in r.families.items():
-            parts += [f"## Fig. {key[3:]}: {fam.label}", "", f"![{key}]({files[key]})", "", _family_table(fam), ""]
+            held = f" ({fam.held})" if fam.held else ""
+            parts += [f"## Fig. {key[3:]}: {fam.label}{held}", "", f"![{key}]({files[key]})", "", _family_table(fam), ""]
         (tmp / "report.md").write_text("\n".join(parts))
         check_output_dir(out)  # again: the folder may have changed while the experiments ran
         if out.exists():

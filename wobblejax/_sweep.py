@@ -222,7 +222,9 @@ class SweepResult(BatchResult):
     def to_csv(self, path) -> None:
         """One row per grid point (C order): the parameter values, the metrics (SI names), flags, status.
 
-        Written atomically (a temporary file renamed into place): nothing half-written.
+        Parameter values are written to 15 significant digits, so a grid from ``np.linspace(0.2, 1, 5)``
+        reads 0.6, as typed, not 0.6000000000000001; metrics in full (``repr``). Written atomically
+        (a temporary file renamed into place): nothing half-written.
         """
         import csv
 
@@ -234,7 +236,7 @@ class SweepResult(BatchResult):
             writer = csv.writer(fh)
             writer.writerow(header)
             for i in range(self.status.size):
-                row = [repr(float(points[k][i])) for k in points]
+                row = [repr(float(f"{float(points[k][i]):.15g}")) for k in points]
                 row += ["" if np.isnan(cols[k][i]) else repr(float(cols[k][i])) for k in cols]
                 row += [int(bool(flags[k][i])) for k in flags] + [int(self.status.ravel()[i])]
                 writer.writerow(row)
@@ -246,12 +248,13 @@ class SweepResult(BatchResult):
         of the second axis (others at their first value). ``kind="grf"``: a family of GRF curves
         like Fig. 3, re-simulated for up to ``max_curves`` values along the first axis.
         """
-        from ._plot import _pyplot, add_peak_legend_note, plot_grf
+        from ._plot import _pyplot, describe_model, plot_grf, wrap
 
         plt = _pyplot()
         names = list(self.grid)
         first = names[0]
         label = _axis_label(first)
+        model = describe_model(self.body, self.shoe) + ("" if "v0" in names else f", v0 = {self.v0:g} m/s")
         if kind == "grf":
             values = self.grid[first]
             pick = np.unique(np.linspace(0, len(values) - 1, min(max_curves, len(values))).round().astype(int))
@@ -263,8 +266,8 @@ class SweepResult(BatchResult):
                 runs.append(simulate(body, shoe, v0=v0, t1=self.t1, area=self.area))
                 labels.append(f"{first} = {values[i]:.4g} {UNITS.get(first, '')}".rstrip())
             fixed = ", ".join(f"{n} = {self.grid[n][0]:.4g} {UNITS.get(n, '')}".rstrip() for n in names[1:])
-            fig = plot_grf(runs, labels, title=f"GRF while {first} varies" + (f" ({fixed})" if fixed else ""))
-            add_peak_legend_note(fig.axes[0])
+            title = f"GRF while {first} varies" + (f" ({fixed})" if fixed else "") + f"\n{model}"
+            fig = plot_grf(runs, labels, title=title)
         elif kind == "metrics":
             metrics = [metrics] if isinstance(metrics, str) else list(metrics)
             unknown = [m for m in metrics if m not in METRIC_KEYS]
@@ -293,7 +296,8 @@ class SweepResult(BatchResult):
                     ax.legend(fontsize=8, frameon=False)
             failed = int((self.status != 0).sum())
             if failed:
-                fig.suptitle(f"{failed} failed member(s) not shown (NaN)", fontsize=9, color="C3")
+                model += f"\n{failed} failed member{'s' if failed > 1 else ''} not shown (NaN)"
+            fig.suptitle(wrap(model, 40 + 60 * len(metrics)), fontsize=10)
         else:
             raise ValueError(f"plot kind must be 'metrics' or 'grf', got {kind!r}")
         if path is not None:

@@ -152,6 +152,19 @@ def solve_inputs(body, shoe, args) -> dict:
     return inputs_record(body, shoe, **{"v0__m/s": args.v0, "t1__s": args.t1, "area": 2.0}, **solver)
 
 
+def aligned_rows(rows) -> list[str]:
+    """``(label, value, decimals, unit)`` rows as text lines whose decimal points share one column
+    (a non-finite value shows as ``n/a``)."""
+    cells = []
+    for label, value, decimals, unit in rows:
+        text = f"{value:.{decimals}f}" if math.isfinite(value) else "n/a"
+        whole, dot, frac = text.partition(".")
+        cells.append((label, whole, dot + frac, unit))
+    widths = [max(len(c[i]) for c in cells) for i in range(3)]
+    return [f"{label:{widths[0]}s}  {whole:>{widths[1]}s}{frac:{widths[2]}s}  {unit}".rstrip()
+            for label, whole, frac, unit in cells]  # fmt: skip
+
+
 def json_safe(value):
     """NaN and infinities as null, numpy scalars as Python numbers, recursively."""
     if isinstance(value, dict):

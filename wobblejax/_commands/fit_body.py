@@ -19,6 +19,7 @@ from ._common import (
     model_from_args,
     parse_assignments,
     fit_status,
+    inputs_record,
     print_json,
 )
 
@@ -144,13 +145,21 @@ def run_stances(args, free) -> int:
     changes = {k: v for k, v in parse_assignments(args.set).items() if k in Body.FIELDS}
     mass = args.mass if args.mass is not None else found.body_weight_N / 9.81
     body = Body.for_mass(mass, **changes)
-    fit = fit_stances(found, body=body, shoe=shoe, mass=mass, free=free or DEFAULT_FREE, which=which,
-                      window="active" if args.window is None else args.window, screen=max(args.screen, 0),
-                      starts=args.starts)  # fmt: skip
+    with busy(args, "screening candidates, then fitting (a first run also compiles)") as line:
+        fit = fit_stances(found, body=body, shoe=shoe, mass=mass, free=free or DEFAULT_FREE, which=which,
+                          window="active" if args.window is None else args.window, screen=max(args.screen, 0),
+                          starts=args.starts, progress=line.steps("start"))  # fmt: skip
     if args.plot:
         plot_stance_fit(fit, args.plot, f"fit-body {args.file}: {len(fit.stances_used)} stances")
     if args.json:
-        print_json(fit.to_dict())
+        out = fit.to_dict()
+        out["units"].update(r2="1", rmse_N="N", rmse_BW="body weights", wall_time_s="s",
+                            fixed={n: UNITS.get(n, "") for n in out["fixed"]})  # fmt: skip
+        inputs = {"file": str(args.file), "free": list(free or DEFAULT_FREE), "stances": args.stances or "all",
+                  "rate__Hz": args.rate, "vertical": args.vertical, "unit": args.unit, "mass__kg": mass,
+                  "threshold__N": 20.0 if args.threshold is None else args.threshold, "window__s": args.window,
+                  "screen": max(args.screen, 0), "starts": args.starts, "area": 2.0}  # fmt: skip
+        print_json({**out, "inputs": inputs_record(body, shoe, **inputs)})
     else:
         print(f"{'parameter':10s} {'value':>12s} {'95% interval':>27s}  unit   (Table 1 scaled)")
         for n in fit.names:
@@ -221,13 +230,18 @@ def run(args) -> int:
     ts, force = _read(args)
     from .._identify import UNITS, fit_body
 
-    with busy(args, f"fitting from {args.starts} start(s), one after another (a first run also compiles)"):
-        fit = fit_body(ts, force, shoe, free=free, body=body, v0=args.v0, fit_v0=args.fit_v0, starts=args.starts)
+    with busy(args, "fitting (a first run also compiles)") as line:
+        fit = fit_body(ts, force, shoe, free=free, body=body, v0=args.v0, fit_v0=args.fit_v0, starts=args.starts,
+                       progress=line.steps("start"))  # fmt: skip
     if args.plot:
         shown = ", ".join(f"{n} = {fit.values[n]:.4g} {UNITS[n]}".rstrip() for n in fit.names)
         plot_fit(fit, args.plot, f"fit-body {args.file} ({args.shoe} shoe)\n{shown}")
     if args.json:
-        print_json(fit.to_dict())
+        out = fit.to_dict()
+        out["units"].update(rmse_N="N", residual_sd_N="N", wall_time_s="s", fixed={n: UNITS[n] for n in fit.result.fixed})
+        inputs = {"file": str(args.file), "free": list(free), "fit_v0": args.fit_v0, "v0__m/s": args.v0,
+                  "area": 2.0, "starts": args.starts, "threshold__N": args.threshold, "body_mass__kg": args.body_mass}
+        print_json({**out, "inputs": inputs_record(body, shoe, **inputs)})  # fmt: skip
         for warning in fit.warnings:
             print(f"wobblejax fit-body: warning: {warning}", file=sys.stderr)
         return fit_status(fit.result, "fit-body")

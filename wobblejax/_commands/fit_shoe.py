@@ -81,10 +81,10 @@ def run(args) -> int:
     if start:
         impacts = [c.impact(args.mass)[0] for c in curves]
         init = {**initial_shoe_guess(curves, args.mass, impacts), **start}
-    with busy(args, f"fitting from {args.starts} start(s), one after another (a first run also compiles)"):
+    with busy(args, "fitting (a first run also compiles)") as line:
         result = fit_shoe(
             curves, args.mass, init, free=free, fit_v0=args.fit_v0, area=args.area, starts=args.starts,
-            seed=args.seed, method=args.method, max_iter=args.max_iter,
+            seed=args.seed, method=args.method, max_iter=args.max_iter, progress=line.steps("start"),
         )  # fmt: skip
     out = result.to_dict()
     if args.plot:

@@ -32,6 +32,8 @@ def run(args) -> int:
     start = time.perf_counter()
 
     def progress(message: str) -> None:
+        if getattr(args, "no_progress", False):
+            return
         print(f"[{time.perf_counter() - start:5.1f} s] {message}", file=sys.stderr, flush=True)
 
     out, fit = identify(args.file, args.out, rate=args.rate, vertical=args.vertical, unit=args.unit, mass=args.mass,

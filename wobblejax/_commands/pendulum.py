@@ -7,6 +7,7 @@ import csv
 from .._names import PENDULUM_MASS, PENDULUM_SAVE_DT, PENDULUM_V0, SHOE_FIELDS
 from ._common import (
     UserError,
+    aligned_rows,
     atomic_path,
     busy,
     check_changes,
@@ -120,15 +121,14 @@ def run(args) -> int:
         print_json({**summary, "inputs": inputs_record(None, shoe, **inputs)})
     else:
         rows = [
-            ("peak force", summary["peak_force_N"], "N"),
-            ("max deformation", summary["max_deformation_m"] * 1e3, "mm"),
-            ("contact time", summary["contact_time_s"] * 1e3, "ms"),
-            ("separation velocity", summary["separation_velocity_m_s"], "m/s"),
-            ("restitution", summary["restitution"], ""),
-            ("energy absorbed", summary["energy_absorbed_J"], "J"),
+            ("peak force", summary["peak_force_N"], 1, "N"),
+            ("max deformation", summary["max_deformation_m"] * 1e3, 3, "mm"),
+            ("contact time", summary["contact_time_s"] * 1e3, 2, "ms"),
+            ("separation velocity", summary["separation_velocity_m_s"], 4, "m/s"),
+            ("restitution", summary["restitution"], 4, ""),
+            ("energy absorbed", summary["energy_absorbed_J"], 4, "J"),
         ]
-        for label, value, unit in rows:
-            print(f"{label:22s} {value:10.4g} {unit}")
+        print("\n".join(aligned_rows(rows)))
         if args.csv:
             print(f"wrote {summary['samples']} samples to {args.csv}")
     return 0

@@ -14,16 +14,17 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from .._reproduce import reproduce
+    from .._reproduce import claims_console, reproduce
 
     start = time.perf_counter()
 
     def progress(message: str) -> None:
+        if getattr(args, "no_progress", False):
+            return
         print(f"[{time.perf_counter() - start:5.1f} s] {message}", file=sys.stderr, flush=True)
 
     results = reproduce(args.out, progress)
     agree = sum(c.agrees for c in results.claims)
     print(f"wrote {args.out}/report.md: {agree} of {len(results.claims)} published statements met by the model")
-    for c in results.claims:
-        print(f"  {'ok ' if c.agrees else 'DIFF'}  {c.what}: paper {c.paper}, model {c.model}")
+    print(claims_console(results.claims))
     return 0

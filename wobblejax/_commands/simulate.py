@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import csv
-import math
 
 from .._names import METRIC_KEYS
-from ._common import add_model_arguments, atomic_path, busy, model_from_args, print_json, solve_inputs
+from ._common import add_model_arguments, aligned_rows, atomic_path, busy, model_from_args, print_json, solve_inputs
 
 NAME = "simulate"
 HELP = "simulate one heel strike and print its impact and active peaks"
@@ -44,10 +43,9 @@ def run(args) -> int:
     if args.csv:
         write_trace(result, args.csv)
     if args.plot:
-        from .._plot import add_peak_legend_note, plot_grf
+        from .._plot import describe_model, plot_grf
 
-        fig = plot_grf([result], [f"{args.shoe} shoe, v0 = {args.v0:g} m/s"], title="Simulated vertical GRF")
-        add_peak_legend_note(fig.axes[0])
+        fig = plot_grf([result], [f"model, v0 = {args.v0:g} m/s"], title=f"Simulated vertical GRF\n{describe_model(body, shoe)}")
         with atomic_path(args.plot) as tmp:
             fig.savefig(tmp, dpi=130, format="png")
     if args.json:
@@ -59,17 +57,15 @@ def run(args) -> int:
         print_json(out)
     else:
         rows = [
-            ("impact peak", values["impact_peak_N"], "N"),
-            ("impact time", values["impact_time_s"] * 1e3, "ms"),
-            ("active peak", values["active_peak_N"], "N"),
-            ("active time", values["active_time_s"] * 1e3, "ms"),
-            ("loading rate (average)", values["loading_rate_N_per_s"] / 1e3, "kN/s"),
-            ("loading rate (max, 20-80%)", values["max_loading_rate_N_per_s"] / 1e3, "kN/s"),
-            ("contact time", values["contact_time_s"] * 1e3, "ms"),
+            ("impact peak", values["impact_peak_N"], 2, "N"),
+            ("impact time", values["impact_time_s"] * 1e3, 2, "ms"),
+            ("active peak", values["active_peak_N"], 2, "N"),
+            ("active time", values["active_time_s"] * 1e3, 2, "ms"),
+            ("loading rate (average)", values["loading_rate_N_per_s"] / 1e3, 2, "kN/s"),
+            ("loading rate (max, 20-80%)", values["max_loading_rate_N_per_s"] / 1e3, 2, "kN/s"),
+            ("contact time", values["contact_time_s"] * 1e3, 2, "ms"),
         ]
-        for label, value, unit in rows:
-            shown = "n/a" if math.isnan(value) else f"{value:10.2f} {unit}"
-            print(f"{label:28s} {shown}")
+        print("\n".join(aligned_rows(rows)))
         if not values["took_off"]:
             print(f"(no take-off within t1 = {args.t1:g} s: the GRF does not return to zero)")
     return 0

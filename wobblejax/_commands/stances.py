@@ -8,7 +8,7 @@ import sys
 import numpy as np
 
 from .._names import METRIC_KEYS
-from ._common import atomic_path, print_json
+from ._common import atomic_path, inputs_record, print_json
 from ._forceplate_args import add_reader_arguments, read_stances
 
 NAME = "stances"
@@ -71,7 +71,15 @@ def run(args) -> int:
     if args.plot:
         plot_stances(result, args.plot, f"{args.file}: {len(result)} stances (threshold {result.threshold:g} N)")
     if args.json:
-        print_json(result.to_dict())
+        from .._names import METRIC_UNITS
+
+        units = {METRIC_KEYS[m]: METRIC_UNITS[m] for m in METRIC_KEYS}
+        units.update(touchdown_s="s", toe_off_s="s", body_weight_N="N", time_s="s", mean_N="N", sd_N="N",
+                     fraction="of the stance's contact time")  # fmt: skip
+        inputs = {"file": str(args.file), "rate__Hz": args.rate, "vertical": args.vertical, "time": args.time,
+                  "unit": args.unit, "mass__kg": args.mass, "plate": args.plate, "threshold__N": args.threshold,
+                  "release__N": args.release if args.release is not None else args.threshold}  # fmt: skip
+        print_json({**result.to_dict(), "units": units, "inputs": inputs_record(**inputs)})
     else:
         summary = result.summary()
         print(f"{len(result)} full stances, {len(result.dropped)} cut off and dropped; threshold "
