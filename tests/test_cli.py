@@ -102,7 +102,8 @@ def test_progress_line_shows_each_start_on_stderr(capsys):
 
 
 def test_aligned_rows_share_one_decimal_point_column():
-    lines = aligned_rows([("peak force", 1234.56, 1, "N"), ("restitution", 0.51234, 4, ""), ("gone", math.nan, 2, "ms")])
+    rows = [("peak force", 1234.56, 1, "N"), ("restitution", 0.51234, 4, ""), ("gone", math.nan, 2, "ms")]
+    lines = aligned_rows(rows)
     assert len({line.index(".") for line in lines[:2]}) == 1
     assert "1234.6 " in lines[0] and "0.5123" in lines[1] and "n/a" in lines[2]
     assert len({line.index(line.split()[-1]) for line in (lines[0], lines[2])}) == 1  # the units in one column
@@ -110,7 +111,7 @@ def test_aligned_rows_share_one_decimal_point_column():
 
 def test_reproduce_console_table_is_aligned():
     claims = [rep.Claim("Impact peak", "1353 N", "910 N", False),
-              rep.Claim("GRF vs m3 displacement, stiffness (Fig. 2b)", "two regions", "263 then 10 kN/m", True)]  # fmt: skip
+              rep.Claim("GRF vs m3, stiffness (Fig. 2b)", "two regions", "263 then 10 kN/m", True)]  # fmt: skip
     header, first, second = rep.claims_console(claims).splitlines()
     assert first.startswith("DIFF") and second.startswith("ok")
     assert header.index("paper") == first.index("1353 N") == second.index("two regions")
@@ -198,3 +199,32 @@ def test_sweep_figure_names_its_model_and_csv_keeps_typed_values(tmp_path):
     with open(tmp_path / "s.csv") as fh:
         rows = list(csv.reader(fh))
     assert [row[0] for row in rows[1:]] == ["0.2", "0.4", "0.6", "0.8", "1.0"]
+
+
+def test_tornado_names_owners_and_flags_the_exponents():
+    from wobblejax._names import PARAMETERS
+    from wobblejax._sensitivity import SensitivityTable, plot_tornado
+
+    body, shoe = wj.Body(), wj.Shoe.hard()
+    at = {p: float(getattr(body if p in body.FIELDS else shoe, p)) if p != "v0" else 0.6 for p in PARAMETERS}
+    derivatives = {"impact_peak": {p: (k + 1) * 910.0 / at[p] / len(at) for k, p in enumerate(PARAMETERS)}}
+    fig = plot_tornado(SensitivityTable({"impact_peak": 910.0}, derivatives, at))
+    labels = {t.get_text() for t in fig.axes[0].get_yticklabels()}
+    assert {"body c1", "body c2", "shoe c", "shoe a", "shoe b*", "shoe d*", "shoe e*", "v0"} <= labels
+    assert "unit of x1" in fig._suptitle.get_text()
+
+
+def test_fit_body_plot_keeps_the_data_above_the_fitted_line(tmp_path, monkeypatch):
+    from types import SimpleNamespace
+
+    from wobblejax._commands import fit_body
+    from wobblejax._plot import _pyplot
+
+    figures = []
+    monkeypatch.setattr(_pyplot().Figure, "savefig", lambda self, *a, **k: figures.append(self))
+    ts = np.linspace(0.0, 0.05, 51)
+    fit = SimpleNamespace(ts=ts, grf=1e3 * np.sin(20 * ts), model_grf=1e3 * np.sin(20 * ts) + 1.0, rmse=1.0)
+    fit_body.plot_fit(fit, tmp_path / "f.png", "fit-body f.csv\nk1 = 6000 N/m")
+    lines = {line.get_label(): line for line in figures[0].axes[0].lines}
+    data, model = lines["measured"], next(v for k, v in lines.items() if k.startswith("fitted model"))
+    assert data.get_zorder() > model.get_zorder() and data.get_color() != model.get_color()

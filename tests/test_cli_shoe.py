@@ -43,7 +43,10 @@ def test_pendulum_noise_and_text_output(tmp_path, capsys):
     clean, noisy = tmp_path / "clean.csv", tmp_path / "noisy.csv"
     base = ["pendulum", "--v0", "1.3", "--save-dt", DT, "--no-velocity"]
     assert main(base + ["--csv", str(clean)]) == 0
-    assert "peak force" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "peak force" in out
+    summary = [line for line in out.splitlines() if not line.startswith("wrote")]
+    assert len(summary) == 6 and len({line.index(".") for line in summary}) == 1  # decimal points aligned
     assert main(base + ["--csv", str(noisy), "--noise", "0.01", "--seed", "3"]) == 0
     header, a = read_rows(clean)
     _, b = read_rows(noisy)
@@ -53,8 +56,12 @@ def test_pendulum_noise_and_text_output(tmp_path, capsys):
     assert sd == pytest.approx(0.01 * a[:, 2].max(), rel=0.2)
 
 
-def test_fit_shoe_recovers_table2_from_cli_curves(tmp_path, capsys):
-    """Two curves, one without a velocity column (impact velocity estimated from the data)."""
+def test_fit_shoe_recovers_table2_from_cli_curves(tmp_path, capsys, monkeypatch):
+    """Two curves, one without a velocity column (impact velocity estimated from the data); the
+    progress line names each start (on stderr, not with --no-progress)."""
+    from wobblejax import _progress
+
+    monkeypatch.setattr(_progress, "DELAY", 0.0)  # show the progress line at once
     files = [tmp_path / "v07.csv", tmp_path / "v13.csv"]
     assert main(["pendulum", "--shoe", "hard", "--v0", "0.7", "--save-dt", DT, "--csv", str(files[0])]) == 0
     assert (
@@ -77,10 +84,13 @@ def test_fit_shoe_recovers_table2_from_cli_curves(tmp_path, capsys):
     assert [c["v0_source"] for c in out["curves"]] == ["velocity column", "estimated"]
     assert out["curves"][1]["v0_m_s"] == pytest.approx(1.3, rel=3e-4)
     assert plot.read_bytes()[:8] == PNG
+    assert all(f"fitting (a first run also compiles), start {k} of 4" in captured.err for k in (1, 2, 3, 4))
     # text output
-    assert main(["fit-shoe", *map(str, files), "--mass", "8.5", *start]) == 0
-    text = capsys.readouterr().out
+    assert main(["fit-shoe", *map(str, files), "--mass", "8.5", *start, "--no-progress"]) == 0
+    captured = capsys.readouterr()
+    text = captured.out
     assert "95% interval" in text and "RMS residual" in text and "(estimated)" in text
+    assert "start 1 of" not in captured.err
 
 
 @pytest.mark.parametrize(

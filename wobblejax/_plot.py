@@ -135,8 +135,9 @@ def describe_model(body, shoe) -> str:
                if not np.isclose(float(getattr(obj, n)), float(getattr(ref, n)), rtol=1e-9, atol=0)]  # fmt: skip
         return f" with {', '.join(out)}" if out else ""
 
+    def n_diff(ref):
+        return sum(not np.isclose(float(getattr(shoe, n)), float(getattr(ref, n))) for n in SHOE_UNITS)
+
     hard, soft = Shoe.hard(), Shoe.soft()
-    # the nearer table shoe is the base: the one fewer fields differ from
-    n_diff = lambda ref: sum(not np.isclose(float(getattr(shoe, n)), float(getattr(ref, n))) for n in SHOE_UNITS)  # noqa: E731
-    base, name = (soft, "soft") if n_diff(soft) < n_diff(hard) else (hard, "hard")
+    base, name = (soft, "soft") if n_diff(soft) < n_diff(hard) else (hard, "hard")  # the nearer table shoe
     return f"Table 1 body{changed(body, Body(), BODY_UNITS)}, {name} shoe (Table 2){changed(shoe, base, SHOE_UNITS)}"

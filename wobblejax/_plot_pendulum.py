@@ -23,11 +23,12 @@ def plot_pendulum(runs, labels: Sequence[str], *, title: str = "", noisy_forces=
         x = np.asarray(run.deformation)[keep] * 1e3
         t = np.asarray(run.ts)[keep] * 1e3
         f = np.asarray(run.force)[keep]
-        if noisy_forces is not None:
-            ax_x.plot(x, noisy_forces[k], ".", color=color, ms=2, alpha=0.5)
-            ax_t.plot(t, noisy_forces[k], ".", color=color, ms=2, alpha=0.5)
-        ax_x.plot(x, f, color=color, lw=1.6, label=label)
-        ax_t.plot(t, f, color=color, lw=1.6, label=label)
+        ax_x.plot(x, f, color=color, lw=1.6, label=label, zorder=2)
+        ax_t.plot(t, f, color=color, lw=1.6, label=label, zorder=2)
+        if noisy_forces is not None:  # grey dots over the line, so the line never hides them
+            noisy = "samples with noise (the CSV)" if k == 0 else None
+            ax_x.plot(x, noisy_forces[k], ".", color="0.25", ms=2, alpha=0.6, zorder=3)
+            ax_t.plot(t, noisy_forces[k], ".", color="0.25", ms=2, alpha=0.6, zorder=3, label=noisy)
     ax_x.set_xlabel("deformation (mm)")
     ax_t.set_xlabel("time since first contact (ms)")
     for ax in (ax_x, ax_t):

@@ -173,7 +173,8 @@ def loading_stiffness(run: Run) -> tuple[tuple[float, float, float, float], ...]
     for lo, hi in ((0, i_peak), (i_min, end)):
         i, j = straightest(x3[lo : hi + 1], f[lo : hi + 1])
         part = slice(lo + i, lo + j + 1)
-        out.append(tuple(float(c) for c in np.polyfit(x3[part], f[part], 1)) + (float(x3[part][0]), float(x3[part][-1])))
+        slope, intercept = np.polyfit(x3[part], f[part], 1)
+        out.append((float(slope), float(intercept), float(x3[part][0]), float(x3[part][-1])))
     return tuple(out)
 
 
@@ -424,7 +425,8 @@ def write_report(r: Results, out: str | os.PathLike = "wobblejax-report") -> Pat
         ]
         for key, fam in r.families.items():
             held = f" ({fam.held})" if fam.held else ""
-            parts += [f"## Fig. {key[3:]}: {fam.label}{held}", "", f"![{key}]({files[key]})", "", _family_table(fam), ""]
+            parts += [f"## Fig. {key[3:]}: {fam.label}{held}", "", f"![{key}]({files[key]})", "", _family_table(fam),
+                      ""]  # fmt: skip
         (tmp / "report.md").write_text("\n".join(parts))
         check_output_dir(out)  # again: the folder may have changed while the experiments ran
         if out.exists():

@@ -100,8 +100,9 @@ def plot_fit(fit, path, title: str) -> None:
     plt = _pyplot()
     fig, (ax, ax_r) = plt.subplots(2, 1, figsize=(7, 5.2), sharex=True, height_ratios=(3, 1), layout="constrained")
     t_ms = fit.ts * 1e3
-    ax.plot(t_ms, fit.grf, ".", ms=3, color="0.45", label="measured")
-    ax.plot(t_ms, fit.model_grf, "-", color="C3", lw=1.6, label=f"fitted model (RMSE {fit.rmse:.1f} N)")
+    # the measured dots drawn over the fitted line, in another colour, so the fit never hides them
+    ax.plot(t_ms, fit.model_grf, "-", color="C3", lw=1.4, zorder=2, label=f"fitted model (RMSE {fit.rmse:.1f} N)")
+    ax.plot(t_ms, fit.grf, ".", ms=3, color="0.2", alpha=0.7, zorder=3, label="measured")
     ax.set_ylabel("vertical GRF (N)")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
@@ -193,8 +194,8 @@ def plot_stance_fit(fit, path, title: str) -> None:
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.4), layout="constrained")
     for k, (t, f, m) in enumerate(zip(fit.ts, fit.grf, fit.model)):
-        ax.plot(t * 1e3, f, ".", ms=2.5, color="0.5", label="measured" if k == 0 else None)
-        ax.plot(t * 1e3, m, "-", color="C3", lw=0.9, alpha=0.8, label="fitted model" if k == 0 else None)
+        ax.plot(t * 1e3, m, "-", color="C3", lw=0.9, alpha=0.8, zorder=2, label="fitted model" if k == 0 else None)
+        ax.plot(t * 1e3, f, ".", ms=2.5, color="0.2", alpha=0.6, zorder=3, label="measured" if k == 0 else None)
     ax.set_xlabel("time since threshold touchdown (ms)")
     ax.set_ylabel("vertical GRF (N)")
     ax.set_title(f"{title}\nR^2 {fit.r2:.3f}, RMSE {fit.rmse_N:.0f} N ({fit.rmse_BW:.3f} BW)", fontsize=10)
@@ -238,7 +239,8 @@ def run(args) -> int:
         plot_fit(fit, args.plot, f"fit-body {args.file} ({args.shoe} shoe)\n{shown}")
     if args.json:
         out = fit.to_dict()
-        out["units"].update(rmse_N="N", residual_sd_N="N", wall_time_s="s", fixed={n: UNITS[n] for n in fit.result.fixed})
+        fixed_units = {n: UNITS[n] for n in fit.result.fixed}
+        out["units"].update(rmse_N="N", residual_sd_N="N", wall_time_s="s", fixed=fixed_units)
         inputs = {"file": str(args.file), "free": list(free), "fit_v0": args.fit_v0, "v0__m/s": args.v0,
                   "area": 2.0, "starts": args.starts, "threshold__N": args.threshold, "body_mass__kg": args.body_mass}
         print_json({**out, "inputs": inputs_record(body, shoe, **inputs)})  # fmt: skip

@@ -45,7 +45,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--fit-v0", action="store_true", help="also fit each curve's impact velocity")
     parser.add_argument("--starts", type=int, default=4, help="number of starts (4)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the extra starts (0)")
-    parser.add_argument("--method", choices=("lm", "lbfgs"), default="lm", help="optimiser: lm (Levenberg-Marquardt, the default) or lbfgs")
+    parser.add_argument("--method", choices=("lm", "lbfgs"), default="lm",
+                        help="optimiser: lm (Levenberg-Marquardt, the default) or lbfgs")  # fmt: skip
     parser.add_argument("--max-iter", type=int, default=100, help="iteration limit per start (100)")
     parser.add_argument("--json", action="store_true", help="print the fit as one JSON object")
     parser.add_argument("--plot", metavar="PNG", help="write data against the fitted curves")
@@ -90,7 +91,8 @@ def run(args) -> int:
     if args.plot:
         from .._plot_pendulum import plot_shoe_fit
 
-        fig = plot_shoe_fit(result, title=f"Shoe fit to {len(curves)} pendulum curve{'s' if len(curves) > 1 else ''}, M = {args.mass:g} kg")
+        curves_shown = f"{len(curves)} pendulum curve{'s' if len(curves) > 1 else ''}"
+        fig = plot_shoe_fit(result, title=f"Shoe fit to {curves_shown}, M = {args.mass:g} kg")
         with atomic_path(args.plot) as tmp:
             fig.savefig(tmp, dpi=130, format="png")
     if args.json:

@@ -49,7 +49,9 @@ def run(args) -> int:
     with busy(args, "derivatives along one solve (a first run also compiles)"):
         table = sensitivity(body, shoe, v0=args.v0, metrics=names, t1=args.t1)
     if args.plot:
-        fig = plot_tornado(table, title=f"Elasticities, {args.shoe} shoe, v0 = {args.v0:g} m/s")
+        from .._plot import describe_model
+
+        fig = plot_tornado(table, title=f"Elasticities at v0 = {args.v0:g} m/s: {describe_model(body, shoe)}")
         with atomic_path(args.plot) as tmp:
             fig.savefig(tmp, dpi=130, format="png")
     if args.json:

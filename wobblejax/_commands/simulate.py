@@ -45,7 +45,8 @@ def run(args) -> int:
     if args.plot:
         from .._plot import describe_model, plot_grf
 
-        fig = plot_grf([result], [f"model, v0 = {args.v0:g} m/s"], title=f"Simulated vertical GRF\n{describe_model(body, shoe)}")
+        title = f"Simulated vertical GRF\n{describe_model(body, shoe)}"
+        fig = plot_grf([result], [f"model, v0 = {args.v0:g} m/s"], title=title)
         with atomic_path(args.plot) as tmp:
             fig.savefig(tmp, dpi=130, format="png")
     if args.json:
