@@ -290,7 +290,9 @@ class SweepResult(BatchResult):
                 unit = key.rsplit("_", 1)[-1] if not key.endswith("per_s") else "N/s"
                 ax.set_xlabel(label)
                 ax.set_ylabel(f"{metric.replace('_', ' ')} ({unit})")
-                ax.set_title(metric.replace("_", " "), fontsize=11)
+                absent = int(np.sum(np.isnan(data) & (self.status == 0)))  # a feature that does not exist
+                none = f" (none at {absent} of {data.size} points: not drawn)" if absent else ""
+                ax.set_title(metric.replace("_", " ") + none, fontsize=11)
                 ax.grid(alpha=0.3)
                 if second:
                     ax.legend(fontsize=8, frameon=False)
