@@ -28,6 +28,8 @@ def test_pendulum_csv_plot_and_json(tmp_path, capsys):
     assert out["peak_force_N"] == pytest.approx(float(run.peak_force), rel=1e-12)
     assert out["contact_time_s"] == pytest.approx(float(run.contact_time), rel=1e-12)
     assert out["mass_kg"] == 8.5 and out["shoe"]["b"] == 1.38
+    assert out["units"]["peak_force_N"] == "N" and out["units"]["shoe"]["a"] == "N/m^b"
+    assert out["inputs"]["v0"] == 0.7 and out["inputs"]["units"]["v0"] == "m/s" and out["inputs"]["version"]
     header, data = read_rows(curve)
     assert header == ["time_s", "deformation_m", "velocity_m_s", "force_N"]
     keep = np.asarray(run.in_contact)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import csv
 
-from .._names import PENDULUM_MASS, PENDULUM_SAVE_DT, PENDULUM_V0, SHOE_FIELDS
+from .._names import PENDULUM_MASS, PENDULUM_SAVE_DT, PENDULUM_V0, SHOE_FIELDS, SHOE_UNITS
 from ._common import (
     UserError,
     aligned_rows,
@@ -118,7 +118,10 @@ def run(args) -> int:
     if args.json:
         inputs = {"mass__kg": args.mass, "v0__m/s": args.v0, "area": args.area, "save_dt__s": args.save_dt,
                   "noise__fraction of the peak force": args.noise, "seed": args.seed}  # fmt: skip
-        print_json({**summary, "inputs": inputs_record(None, shoe, **inputs)})
+        units = {"peak_force_N": "N", "max_deformation_m": "m", "contact_time_s": "s", "separation_velocity_m_s": "m/s",
+                 "restitution": "1", "energy_absorbed_J": "J", "samples": "1", "mass_kg": "kg", "v0_m_s": "m/s",
+                 "shoe": dict(SHOE_UNITS)}  # fmt: skip
+        print_json({**summary, "units": units, "inputs": inputs_record(None, shoe, **inputs)})
     else:
         rows = [
             ("peak force", summary["peak_force_N"], 1, "N"),
