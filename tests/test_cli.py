@@ -102,11 +102,11 @@ def test_progress_line_shows_each_start_on_stderr(capsys):
 
 
 def test_aligned_rows_share_one_decimal_point_column():
-    rows = [("peak force", 1234.56, 1, "N"), ("restitution", 0.51234, 4, ""), ("gone", math.nan, 2, "ms")]
+    rows = [("peak force", 1234.56, 1, "N"), ("energy", 0.51234, 4, "J"), ("gone", math.nan, 2, "ms")]
     lines = aligned_rows(rows)
     assert len({line.index(".") for line in lines[:2]}) == 1
-    assert "1234.6 " in lines[0] and "0.5123" in lines[1] and "n/a" in lines[2]
-    assert len({line.index(line.split()[-1]) for line in (lines[0], lines[2])}) == 1  # the units in one column
+    assert "1234.6 " in lines[0] and "0.5123" in lines[1] and lines[2].endswith("n/a")  # no unit without a value
+    assert lines[0].index("N") == lines[1].index("J")  # the units in one column
 
 
 def test_reproduce_console_table_is_aligned():

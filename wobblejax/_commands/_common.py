@@ -154,12 +154,12 @@ def solve_inputs(body, shoe, args) -> dict:
 
 def aligned_rows(rows) -> list[str]:
     """``(label, value, decimals, unit)`` rows as text lines whose decimal points share one column
-    (a non-finite value shows as ``n/a``)."""
+    (a non-finite value shows as ``n/a``, without its unit)."""
     cells = []
     for label, value, decimals, unit in rows:
         text = f"{value:.{decimals}f}" if math.isfinite(value) else "n/a"
         whole, dot, frac = text.partition(".")
-        cells.append((label, whole, dot + frac, unit))
+        cells.append((label, whole, dot + frac, unit if math.isfinite(value) else ""))
     widths = [max(len(c[i]) for c in cells) for i in range(3)]
     return [f"{label:{widths[0]}s}  {whole:>{widths[1]}s}{frac:{widths[2]}s}  {unit}".rstrip()
             for label, whole, frac, unit in cells]  # fmt: skip
