@@ -172,7 +172,7 @@ def loading_stiffness(run: Run) -> tuple[tuple[float, float, float, float], ...]
     out = []
     for lo, hi in ((0, i_peak), (i_min, end)):
         i, j = straightest(x3[lo : hi + 1], f[lo : hi + 1])
-        part = slice(lo + i, lo + j + 1)
+        part = slice(lo + i, lo + j + 1) if j - i >= 2 else slice(lo, hi + 1)  # no straight part: the whole region
         slope, intercept = np.polyfit(x3[part], f[part], 1)
         out.append((float(slope), float(intercept), float(x3[part][0]), float(x3[part][-1])))
     return tuple(out)
