@@ -228,3 +228,11 @@ def test_fit_body_plot_keeps_the_data_above_the_fitted_line(tmp_path, monkeypatc
     lines = {line.get_label(): line for line in figures[0].axes[0].lines}
     data, model = lines["measured"], next(v for k, v in lines.items() if k.startswith("fitted model"))
     assert data.get_zorder() > model.get_zorder() and data.get_color() != model.get_color()
+
+
+def test_stances_json_carries_inputs_and_units(capsys):
+    assert main(["stances", str(wj.example_trial()), "--rate", "300", "--vertical", "Fy", "--mass", "69", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["inputs"]["rate"] == 300 and out["inputs"]["units"]["rate"] == "Hz" and out["inputs"]["mass"] == 69
+    assert out["inputs"]["threshold"] == 20.0 and out["inputs"]["version"]
+    assert out["units"]["impact_peak_N"] == "N" and out["units"]["max_loading_rate_N_per_s"] == "N/s"
