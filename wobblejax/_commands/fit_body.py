@@ -150,8 +150,9 @@ def run_stances(args, free) -> int:
         fit = fit_stances(found, body=body, shoe=shoe, mass=mass, free=free or DEFAULT_FREE, which=which,
                           window="active" if args.window is None else args.window, screen=max(args.screen, 0),
                           starts=args.starts, progress=line.steps("start"))  # fmt: skip
+    used = f"{len(fit.stances_used)} stance{'s' if len(fit.stances_used) != 1 else ''}"
     if args.plot:
-        plot_stance_fit(fit, args.plot, f"fit-body {args.file}: {len(fit.stances_used)} stances")
+        plot_stance_fit(fit, args.plot, f"fit-body {args.file}: {used}")
     if args.json:
         out = fit.to_dict()
         out["units"].update(r2="1", rmse_N="N", rmse_BW="body weights", wall_time_s="s",
@@ -168,7 +169,7 @@ def run_stances(args, free) -> int:
             interval = f"[{lo:.5g}, {hi:.5g}]" if math.isfinite(lo) and math.isfinite(hi) else "not identifiable"
             ref = getattr(body, n, None) if n in Body.FIELDS else getattr(shoe, n, None)
             print(f"{n:10s} {fit.values[n]:12.5g} {interval:>27s}  {UNITS[n]:6s} {float(ref):.5g}")
-        print(f"{len(fit.stances_used)} stances; R^2 {fit.r2:.4f} (per stance {fit.r2_per_stance.min():.4f} to "
+        print(f"{used}; R^2 {fit.r2:.4f} (per stance {fit.r2_per_stance.min():.4f} to "
               f"{fit.r2_per_stance.max():.4f}); RMSE {fit.rmse_N:.1f} N = {fit.rmse_BW:.3f} BW; "
               f"{fit.result.iterations} iterations, {fit.result.reason}")  # fmt: skip
         imp = fit.impact
