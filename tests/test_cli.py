@@ -231,7 +231,8 @@ def test_fit_body_plot_keeps_the_data_above_the_fitted_line(tmp_path, monkeypatc
 
 
 def test_stances_json_carries_inputs_and_units(capsys):
-    assert main(["stances", str(wj.example_trial()), "--rate", "300", "--vertical", "Fy", "--mass", "69", "--json"]) == 0
+    argv = ["stances", str(wj.example_trial()), "--rate", "300", "--vertical", "Fy", "--mass", "69", "--json"]
+    assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["inputs"]["rate"] == 300 and out["inputs"]["units"]["rate"] == "Hz" and out["inputs"]["mass"] == 69
     assert out["inputs"]["threshold"] == 20.0 and out["inputs"]["version"]

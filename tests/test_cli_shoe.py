@@ -30,6 +30,9 @@ def test_pendulum_csv_plot_and_json(tmp_path, capsys):
     assert out["mass_kg"] == 8.5 and out["shoe"]["b"] == 1.38
     assert out["units"]["peak_force_N"] == "N" and out["units"]["shoe"]["a"] == "N/m^b"
     assert out["inputs"]["v0"] == 0.7 and out["inputs"]["units"]["v0"] == "m/s" and out["inputs"]["version"]
+    from wobblejax._pendulum import DEFAULT_ATOL, DEFAULT_RTOL
+
+    assert out["inputs"]["rtol"] == DEFAULT_RTOL and out["inputs"]["atol"] == DEFAULT_ATOL
     header, data = read_rows(curve)
     assert header == ["time_s", "deformation_m", "velocity_m_s", "force_N"]
     keep = np.asarray(run.in_contact)

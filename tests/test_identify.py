@@ -137,7 +137,9 @@ def test_cli_fit_body_end_to_end(tmp_path, capsys):
     inputs = got["inputs"]  # what the fit was computed from, with units
     assert inputs["body"]["m1"] == RUNNER["m1"] and inputs["shoe"] == ref.HARD
     assert inputs["file"] == str(data) and inputs["free"] == list(FREE) and inputs["v0"] == 0.6 and inputs["version"]
-    assert inputs["units"]["v0"] == "m/s" and inputs["units"]["body"]["k1"] == "N/m"
+    from wobblejax._simulate import DEFAULT_RTOL
+
+    assert inputs["units"]["v0"] == "m/s" and inputs["units"]["body"]["k1"] == "N/m" and inputs["rtol"] == DEFAULT_RTOL
     assert got["units"]["k1"] == "N/m" and got["units"]["rmse_N"] == "N"
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(argv[:-6] + ["--starts", "1", *sets]) == 0  # the text table

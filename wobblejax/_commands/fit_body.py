@@ -117,6 +117,13 @@ def plot_fit(fit, path, title: str) -> None:
     plt.close(fig)
 
 
+def _model_tolerances() -> dict:
+    """The model's solver tolerances (``simulate``'s defaults, which the body fits use), for --json."""
+    from .._simulate import DEFAULT_ATOL, DEFAULT_RTOL
+
+    return {"rtol": DEFAULT_RTOL, "atol": DEFAULT_ATOL}
+
+
 def _parse_stances(text: str):
     text = text.strip()
     if text == "all":
@@ -160,7 +167,7 @@ def run_stances(args, free) -> int:
         inputs = {"file": str(args.file), "free": list(free or DEFAULT_FREE), "stances": args.stances or "all",
                   "rate__Hz": args.rate, "vertical": args.vertical, "unit": args.unit, "mass__kg": mass,
                   "threshold__N": 20.0 if args.threshold is None else args.threshold, "window__s": args.window,
-                  "screen": max(args.screen, 0), "starts": args.starts, "area": 2.0}  # fmt: skip
+                  "screen": max(args.screen, 0), "starts": args.starts, "area": 2.0, **_model_tolerances()}  # fmt: skip
         print_json({**out, "inputs": inputs_record(body, shoe, **inputs)})
     else:
         print(f"{'parameter':10s} {'value':>12s} {'95% interval':>27s}  unit   (Table 1 scaled)")
@@ -243,7 +250,8 @@ def run(args) -> int:
         fixed_units = {n: UNITS[n] for n in fit.result.fixed}
         out["units"].update(rmse_N="N", residual_sd_N="N", wall_time_s="s", fixed=fixed_units)
         inputs = {"file": str(args.file), "free": list(free), "fit_v0": args.fit_v0, "v0__m/s": args.v0,
-                  "area": 2.0, "starts": args.starts, "threshold__N": args.threshold, "body_mass__kg": args.body_mass}
+                  "area": 2.0, "starts": args.starts, "threshold__N": args.threshold, "body_mass__kg": args.body_mass,
+                  **_model_tolerances()}
         print_json({**out, "inputs": inputs_record(body, shoe, **inputs)})  # fmt: skip
         for warning in fit.warnings:
             print(f"wobblejax fit-body: warning: {warning}", file=sys.stderr)

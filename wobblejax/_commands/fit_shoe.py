@@ -96,9 +96,12 @@ def run(args) -> int:
         with atomic_path(args.plot) as tmp:
             fig.savefig(tmp, dpi=130, format="png")
     if args.json:
+        import inspect
+
+        solver = {k: inspect.signature(fit_shoe).parameters[k].default for k in ("rtol", "atol")}  # its defaults
         inputs = {"files": list(args.files), "mass__kg": args.mass, "area": args.area, "fixed": fixed,
                   "start": start, "fit_v0": args.fit_v0, "starts": args.starts, "seed": args.seed,
-                  "method": args.method, "max_iter": args.max_iter}  # fmt: skip
+                  "method": args.method, "max_iter": args.max_iter, **solver}  # fmt: skip
         units = {**{n: UNITS[n] for n in FIELDS}, "rmse_N": "N", "wall_time_s": "s"}
         print_json({**out, "units": units, "inputs": inputs_record(**inputs)})
     else:

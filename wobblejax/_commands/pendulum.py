@@ -116,8 +116,11 @@ def run(args) -> int:
         with atomic_path(args.plot) as tmp:
             fig.savefig(tmp, dpi=130, format="png")
     if args.json:
+        from .._pendulum import DEFAULT_ATOL, DEFAULT_RTOL
+
         inputs = {"mass__kg": args.mass, "v0__m/s": args.v0, "area": args.area, "save_dt__s": args.save_dt,
-                  "noise__fraction of the peak force": args.noise, "seed": args.seed}  # fmt: skip
+                  "noise__fraction of the peak force": args.noise, "seed": args.seed, "rtol": DEFAULT_RTOL,
+                  "atol": DEFAULT_ATOL}  # fmt: skip
         units = {"peak_force_N": "N", "max_deformation_m": "m", "contact_time_s": "s", "separation_velocity_m_s": "m/s",
                  "restitution": "1", "energy_absorbed_J": "J", "samples": "1", "mass_kg": "kg", "v0_m_s": "m/s",
                  "shoe": dict(SHOE_UNITS)}  # fmt: skip
