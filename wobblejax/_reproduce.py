@@ -292,11 +292,9 @@ def figure_2b(r: Results):
     fig = plot_grf_displacement(r.hard, title="Fig. 2b: GRF vs m3 displacement, loading phase, hard shoe")
     ax = fig.axes[0]
     m = metrics(r.hard)
-    x3 = np.asarray(r.hard.states[:, 2])
-    ts = np.asarray(r.hard.ts)
-    regions = ((0.0, float(np.interp(float(m.impact_time), ts, x3))), (r.stiffness[1][2], r.stiffness[1][3]))
-    if bool(m.has_active_peak):  # region 2 runs on to the active peak
-        regions = (regions[0], (r.stiffness[1][2], float(np.interp(float(m.active_time), ts, x3))))
+    x3 = np.asarray(r.hard.states[: loading_end(r.hard, m) + 1, 2])
+    impact_x = float(np.interp(float(m.impact_time), np.asarray(r.hard.ts)[: len(x3)], x3))
+    regions = ((0.0, impact_x), (r.stiffness[1][2], float(x3[-1])))  # touchdown to impact; on to the end
     for (slope, intercept, lo, hi), (a, b), ls in zip(r.stiffness, regions, ("--", ":"), strict=True):
         x = np.linspace(lo, hi, 20)
         ax.plot(x * 1e3, slope * x + intercept, "-", color="0.5", lw=7, alpha=0.35, solid_capstyle="butt", zorder=1)
