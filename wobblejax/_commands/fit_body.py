@@ -19,6 +19,7 @@ from ._common import (
     model_from_args,
     parse_assignments,
     fit_status,
+    inputs_record,
     print_json,
 )
 
@@ -99,8 +100,9 @@ def plot_fit(fit, path, title: str) -> None:
     plt = _pyplot()
     fig, (ax, ax_r) = plt.subplots(2, 1, figsize=(7, 5.2), sharex=True, height_ratios=(3, 1), layout="constrained")
     t_ms = fit.ts * 1e3
-    ax.plot(t_ms, fit.grf, ".", ms=3, color="0.45", label="measured")
-    ax.plot(t_ms, fit.model_grf, "-", color="C3", lw=1.6, label=f"fitted model (RMSE {fit.rmse:.1f} N)")
+    # the measured dots drawn over the fitted line, in another colour, so the fit never hides them
+    ax.plot(t_ms, fit.model_grf, "-", color="C3", lw=1.4, zorder=2, label=f"fitted model (RMSE {fit.rmse:.1f} N)")
+    ax.plot(t_ms, fit.grf, ".", ms=3, color="0.2", alpha=0.7, zorder=3, label="measured")
     ax.set_ylabel("vertical GRF (N)")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
@@ -113,6 +115,13 @@ def plot_fit(fit, path, title: str) -> None:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=130, format="png")
     plt.close(fig)
+
+
+def _model_tolerances() -> dict:
+    """The model's solver tolerances (``simulate``'s defaults, which the body fits use), for --json."""
+    from .._simulate import DEFAULT_ATOL, DEFAULT_RTOL
+
+    return {"rtol": DEFAULT_RTOL, "atol": DEFAULT_ATOL}
 
 
 def _parse_stances(text: str):
@@ -144,13 +153,22 @@ def run_stances(args, free) -> int:
     changes = {k: v for k, v in parse_assignments(args.set).items() if k in Body.FIELDS}
     mass = args.mass if args.mass is not None else found.body_weight_N / 9.81
     body = Body.for_mass(mass, **changes)
-    fit = fit_stances(found, body=body, shoe=shoe, mass=mass, free=free or DEFAULT_FREE, which=which,
-                      window="active" if args.window is None else args.window, screen=max(args.screen, 0),
-                      starts=args.starts)  # fmt: skip
+    with busy(args, "screening candidates, then fitting (a first run also compiles)") as line:
+        fit = fit_stances(found, body=body, shoe=shoe, mass=mass, free=free or DEFAULT_FREE, which=which,
+                          window="active" if args.window is None else args.window, screen=max(args.screen, 0),
+                          starts=args.starts, progress=line.steps("start"))  # fmt: skip
+    used = f"{len(fit.stances_used)} stance{'s' if len(fit.stances_used) != 1 else ''}"
     if args.plot:
-        plot_stance_fit(fit, args.plot, f"fit-body {args.file}: {len(fit.stances_used)} stances")
+        plot_stance_fit(fit, args.plot, f"fit-body {args.file}: {used}")
     if args.json:
-        print_json(fit.to_dict())
+        out = fit.to_dict()
+        out["units"].update(r2="1", rmse_N="N", rmse_BW="body weights", wall_time_s="s",
+                            fixed={n: UNITS.get(n, "") for n in out["fixed"]})  # fmt: skip
+        inputs = {"file": str(args.file), "free": list(free or DEFAULT_FREE), "stances": args.stances or "all",
+                  "rate__Hz": args.rate, "vertical": args.vertical, "unit": args.unit, "mass__kg": mass,
+                  "threshold__N": 20.0 if args.threshold is None else args.threshold, "window__s": args.window,
+                  "screen": max(args.screen, 0), "starts": args.starts, "area": 2.0, **_model_tolerances()}  # fmt: skip
+        print_json({**out, "inputs": inputs_record(body, shoe, **inputs)})
     else:
         print(f"{'parameter':10s} {'value':>12s} {'95% interval':>27s}  unit   (Table 1 scaled)")
         for n in fit.names:
@@ -158,7 +176,7 @@ def run_stances(args, free) -> int:
             interval = f"[{lo:.5g}, {hi:.5g}]" if math.isfinite(lo) and math.isfinite(hi) else "not identifiable"
             ref = getattr(body, n, None) if n in Body.FIELDS else getattr(shoe, n, None)
             print(f"{n:10s} {fit.values[n]:12.5g} {interval:>27s}  {UNITS[n]:6s} {float(ref):.5g}")
-        print(f"{len(fit.stances_used)} stances; R^2 {fit.r2:.4f} (per stance {fit.r2_per_stance.min():.4f} to "
+        print(f"{used}; R^2 {fit.r2:.4f} (per stance {fit.r2_per_stance.min():.4f} to "
               f"{fit.r2_per_stance.max():.4f}); RMSE {fit.rmse_N:.1f} N = {fit.rmse_BW:.3f} BW; "
               f"{fit.result.iterations} iterations, {fit.result.reason}")  # fmt: skip
         imp = fit.impact
@@ -184,8 +202,8 @@ def plot_stance_fit(fit, path, title: str) -> None:
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.4), layout="constrained")
     for k, (t, f, m) in enumerate(zip(fit.ts, fit.grf, fit.model)):
-        ax.plot(t * 1e3, f, ".", ms=2.5, color="0.5", label="measured" if k == 0 else None)
-        ax.plot(t * 1e3, m, "-", color="C3", lw=0.9, alpha=0.8, label="fitted model" if k == 0 else None)
+        ax.plot(t * 1e3, m, "-", color="C3", lw=0.9, alpha=0.8, zorder=2, label="fitted model" if k == 0 else None)
+        ax.plot(t * 1e3, f, ".", ms=2.5, color="0.2", alpha=0.6, zorder=3, label="measured" if k == 0 else None)
     ax.set_xlabel("time since threshold touchdown (ms)")
     ax.set_ylabel("vertical GRF (N)")
     ax.set_title(f"{title}\nR^2 {fit.r2:.3f}, RMSE {fit.rmse_N:.0f} N ({fit.rmse_BW:.3f} BW)", fontsize=10)
@@ -221,13 +239,20 @@ def run(args) -> int:
     ts, force = _read(args)
     from .._identify import UNITS, fit_body
 
-    with busy(args, f"fitting from {args.starts} start(s), one after another (a first run also compiles)"):
-        fit = fit_body(ts, force, shoe, free=free, body=body, v0=args.v0, fit_v0=args.fit_v0, starts=args.starts)
+    with busy(args, "fitting (a first run also compiles)") as line:
+        fit = fit_body(ts, force, shoe, free=free, body=body, v0=args.v0, fit_v0=args.fit_v0, starts=args.starts,
+                       progress=line.steps("start"))  # fmt: skip
     if args.plot:
         shown = ", ".join(f"{n} = {fit.values[n]:.4g} {UNITS[n]}".rstrip() for n in fit.names)
         plot_fit(fit, args.plot, f"fit-body {args.file} ({args.shoe} shoe)\n{shown}")
     if args.json:
-        print_json(fit.to_dict())
+        out = fit.to_dict()
+        fixed_units = {n: UNITS[n] for n in fit.result.fixed}
+        out["units"].update(rmse_N="N", residual_sd_N="N", wall_time_s="s", fixed=fixed_units)
+        inputs = {"file": str(args.file), "free": list(free), "fit_v0": args.fit_v0, "v0__m/s": args.v0,
+                  "area": 2.0, "starts": args.starts, "threshold__N": args.threshold, "body_mass__kg": args.body_mass,
+                  **_model_tolerances()}
+        print_json({**out, "inputs": inputs_record(body, shoe, **inputs)})  # fmt: skip
         for warning in fit.warnings:
             print(f"wobblejax fit-body: warning: {warning}", file=sys.stderr)
         return fit_status(fit.result, "fit-body")

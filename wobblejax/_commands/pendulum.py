@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import csv
 
-from .._names import PENDULUM_MASS, PENDULUM_SAVE_DT, PENDULUM_V0, SHOE_FIELDS
+from .._names import PENDULUM_MASS, PENDULUM_SAVE_DT, PENDULUM_V0, SHOE_FIELDS, SHOE_UNITS
 from ._common import (
     UserError,
+    aligned_rows,
     atomic_path,
     busy,
     check_changes,
@@ -115,20 +116,25 @@ def run(args) -> int:
         with atomic_path(args.plot) as tmp:
             fig.savefig(tmp, dpi=130, format="png")
     if args.json:
+        from .._pendulum import DEFAULT_ATOL, DEFAULT_RTOL
+
         inputs = {"mass__kg": args.mass, "v0__m/s": args.v0, "area": args.area, "save_dt__s": args.save_dt,
-                  "noise__fraction of the peak force": args.noise, "seed": args.seed}  # fmt: skip
-        print_json({**summary, "inputs": inputs_record(None, shoe, **inputs)})
+                  "noise__fraction of the peak force": args.noise, "seed": args.seed, "rtol": DEFAULT_RTOL,
+                  "atol": DEFAULT_ATOL}  # fmt: skip
+        units = {"peak_force_N": "N", "max_deformation_m": "m", "contact_time_s": "s", "separation_velocity_m_s": "m/s",
+                 "restitution": "1", "energy_absorbed_J": "J", "samples": "1", "mass_kg": "kg", "v0_m_s": "m/s",
+                 "shoe": dict(SHOE_UNITS)}  # fmt: skip
+        print_json({**summary, "units": units, "inputs": inputs_record(None, shoe, **inputs)})
     else:
         rows = [
-            ("peak force", summary["peak_force_N"], "N"),
-            ("max deformation", summary["max_deformation_m"] * 1e3, "mm"),
-            ("contact time", summary["contact_time_s"] * 1e3, "ms"),
-            ("separation velocity", summary["separation_velocity_m_s"], "m/s"),
-            ("restitution", summary["restitution"], ""),
-            ("energy absorbed", summary["energy_absorbed_J"], "J"),
+            ("peak force", summary["peak_force_N"], 1, "N"),
+            ("max deformation", summary["max_deformation_m"] * 1e3, 3, "mm"),
+            ("contact time", summary["contact_time_s"] * 1e3, 2, "ms"),
+            ("separation velocity", summary["separation_velocity_m_s"], 4, "m/s"),
+            ("restitution", summary["restitution"], 4, ""),
+            ("energy absorbed", summary["energy_absorbed_J"], 4, "J"),
         ]
-        for label, value, unit in rows:
-            print(f"{label:22s} {value:10.4g} {unit}")
+        print("\n".join(aligned_rows(rows)))
         if args.csv:
             print(f"wrote {summary['samples']} samples to {args.csv}")
     return 0
