@@ -8,7 +8,12 @@ import importlib
 import os
 import sys
 
-__version__ = "0.1.0"
+try:  # the installed distribution's version (pyproject.toml), not a second copy of it
+    from importlib.metadata import version as _dist_version
+
+    __version__ = _dist_version("wobblejax")
+except Exception:  # pragma: no cover - running from a tree that is not installed
+    __version__ = "0+unknown"
 
 # float64 throughout: set now if jax is imported already, else through its environment variable
 # (read when jax is imported); the first use of a name below sets it again.

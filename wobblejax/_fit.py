@@ -790,9 +790,10 @@ def fit(
 
 # --------------------------------------------------------------------------- the shoe fit (a thin wrapper)
 
-#: Parametrisation of the shoe fit: log for the scales, the exponents kept inside (0, 4).
+#: Curves are padded to a common length, a power of two of at least PAD_TO samples (one compile a size class).
 PAD_TO = 64
 
+#: Parametrisation of the shoe fit: log for the scales, the exponents kept inside (0, 4).
 SHOE_TRANSFORMS = {"a": "log", "b": "interval:0:4", "c": "log", "d": "interval:0:4", "e": "interval:0:4"}
 
 

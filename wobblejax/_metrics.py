@@ -72,11 +72,6 @@ def _flow_derivatives(run: Run):
     return force, d1, d2, d3
 
 
-def _grf_derivatives(run: Run):
-    """F, dF/dt, d2F/dt2, d3F/dt3 at every saved sample, exact along the vector field."""
-    return tuple(jax.vmap(fn)(run.states) for fn in _flow_derivatives(run))
-
-
 def _derivatives_at(run: Run):
     """``at(k)``: (F, dF/dt, d2F/dt2, d3F/dt3) at the samples of the index array k.
 

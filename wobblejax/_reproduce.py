@@ -365,28 +365,59 @@ def _family_table(fam: Family) -> str:
     return _table(rows, [fam.label, "impact peak (N)", "at (ms)", "active peak (N)", "at (ms)", "loading rate (kN/s)"])
 
 
+def _compare(model: float, paper: float, more: str, less: str) -> str:
+    """'lower', 'much lower' (beyond a factor 1.5) ... : the model's value against the paper's."""
+    word = more if model > paper else less
+    return f"much {word}" if max(model, paper) > 1.5 * min(model, paper) else word
+
+
 def _discussion(r: Results) -> str:
-    mh = metrics(r.hard)
-    differ = [c for c in r.claims if not c.agrees]
+    """The report's reading of the comparison, from the numbers of ``r`` and its claims."""
+    mh, ml = metrics(r.hard), metrics(r.long_hard)
+    grf = np.asarray(r.long_hard.grf)
+    return discussion_text(r.claims, float(mh.impact_peak), float(mh.impact_time),
+                           float(ml.contact_time) if bool(ml.took_off) else None,
+                           float(grf[-max(1, len(grf) // 10):].mean()), float(Body().total_mass) * GRAVITY)  # fmt: skip
+
+
+def discussion_text(claims: list[Claim], impact_peak: float, impact_time: float, contact_time: float | None,
+                    final_grf: float, weight: float) -> str:
+    """Every sentence computed from its numbers: the impact peak (N) and its time (s) of the hard shoe,
+    the contact time (s; None without take-off), the mean GRF over the last tenth of the long run (N)
+    and body weight (N)."""
+    differ = [c for c in claims if not c.agrees]
+    agree = [c for c in claims if c.agrees]
+    t_peak = 1e3 * impact_time
     text = [
-        f"With Table 1 and Table 2 exactly as printed, {len(r.claims) - len(differ)} of {len(r.claims)} statements "
+        f"With Table 1 and Table 2 exactly as printed, {len(agree)} of {len(claims)} statements "
         f"are met and {len(differ)} are not.",
         "",
-        f"- The hard-shoe impact peak is {float(mh.impact_peak):.0f} N at {1e3 * float(mh.impact_time):.1f} ms, "
-        "lower and much earlier than the published 1353 N at about 23 ms. The trends the paper reports (hard above "
-        "soft, peaks rising with v0, m1, m2 and r_lm, the upper body mattering little for the impact peak and much "
-        "for the active peak) are reproduced in direction; the sizes of the increments are not.",
-        "- Possible reasons, none of which this report can decide: a typo in Table 1 or 2 (a single printed value "
-        "that is off), units (Table 1 prints K5 in kg/s; read here as 18 kN/m), a different initial condition "
-        "(e.g. the upper body landing with a different velocity or pre-compressed springs rather than all masses "
-        "at rest length moving at v0), or a DADS-specific detail of the contact element. "
-        "`notebooks/published_figures.ipynb` uses the model's gradients to search for the smallest change to "
-        "Table 1 and v0 that would reproduce the published figures together, and reports what can and cannot be met.",
-        "- The passive model does not leave the ground: after the active peak the GRF oscillates towards body "
-        "weight, so no 380 ms contact time exists in the model. The paper's 'estimated 380 ms' was presumably "
-        "extrapolated; the model gives nothing to compare it with.",
-        "- No parameter was tuned: every number here is the model as printed.",
+        f"- The hard-shoe impact peak is {impact_peak:.0f} N at {t_peak:.1f} ms: "
+        f"{_compare(impact_peak, 1353, 'higher', 'lower')} and {_compare(t_peak, 23, 'later', 'earlier')} "
+        "than the published 1353 N at about 23 ms.",
     ]
+    if agree:
+        text.append("- Met: " + "; ".join(c.what for c in agree) + ".")
+    if differ:
+        text.append("- Not met: " + "; ".join(f"{c.what} (paper {c.paper}, model {c.model})" for c in differ) + ".")
+        text.append(
+            "- Possible reasons, none of which this report can decide: a typo in Table 1 or 2 (a single printed "
+            "value that is off), units (Table 1 prints K5 in kg/s; read here as 18 kN/m), a different initial "
+            "condition (e.g. the upper body landing with a different velocity or pre-compressed springs rather than "
+            "all masses at rest length moving at v0), or a DADS-specific detail of the contact element. "
+            "`notebooks/published_figures.ipynb` uses the model's gradients to search for the smallest change to "
+            "Table 1 and v0 that would reproduce the published figures together, and reports what can and cannot "
+            "be met. Zadpoor & Nikooyan (2006, J. Biomech. 39:388-390) found independently that the model as "
+            "printed, simulated correctly, does not give the published numbers.")
+    if contact_time is not None:
+        text.append(f"- The model leaves the ground at {1e3 * contact_time:.0f} ms (the paper estimates about 380 ms).")
+    else:
+        settles = abs(final_grf / weight - 1) < 0.2
+        end = (f"settles towards body weight ({final_grf:.0f} N over the last tenth; BW {weight:.0f} N)" if settles
+               else f"averages {final_grf:.0f} N over the last tenth (BW {weight:.0f} N)")
+        text.append(f"- The passive model does not leave the ground within {1e3 * CONTACT_T1:.0f} ms: the GRF {end}, "
+                    "so the model has no contact time to set beside the paper's estimated 380 ms.")
+    text.append("- No parameter was tuned: every number here is the model as printed.")
     return "\n".join(text)
 
 
