@@ -76,3 +76,70 @@ def test_cli_identify_bad_input_writes_nothing(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "nan.txt:101: Fy: 'NaN' is not a finite number" in err and not out.exists()
     assert not list(tmp_path.glob(".report.*"))
+
+
+def _bad_files(tmp_path):
+    """One file (and its extra options) per bad-input case of the issue."""
+    from test_forceplate import _stance_train, _write
+
+    t, f = _stance_train(4)
+    idx = np.arange(1, t.size + 1)
+    cut_t, cut_f = _stance_train(1, lead=0.0)
+    t6, f6 = _stance_train(6)
+    weight = float(np.mean(f6[int(0.05 * 300):int((0.05 + 4 * 0.36) * 300)]) / wj.GRAVITY)
+    nan_f = f.copy()
+    nan_f[40] = np.nan
+    return {
+        "no stance": (_write(tmp_path / "flat.txt", ["Time", "Fy"], zip(idx, 0.005 * f)), ["--rate", "300"],
+                      "no stance: the force never"),
+        "one cut-off stance": (_write(tmp_path / "cut.txt", ["time_s", "Fy"], zip(cut_t[5:-5], cut_f[5:-5])), [],
+                               "no full stance"),
+        "wrong sign": (_write(tmp_path / "neg.txt", ["time_s", "Fy"], zip(t, -f)), [], "mostly negative"),
+        "kN read as N": (_write(tmp_path / "kn.txt", ["time_s", "Fy"], zip(t6, f6 / 1e3)),
+                         ["--mass", f"{weight:.4f}", "--threshold", "0.02"], "whole strides"),
+        "kN below the threshold": (_write(tmp_path / "kn2.txt", ["time_s", "Fy"], zip(t6, f6 / 1e3)),
+                                   ["--mass", f"{weight:.4f}"], "in kN"),
+        "NaN sample": (_write(tmp_path / "nan.txt", ["Time", "Fy"], zip(idx, nan_f)), ["--rate", "300"],
+                       "nan.txt:42: Fy: 'nan' is not a finite number"),
+        "rate against the time column": (_write(tmp_path / "sec.txt", ["time_s", "Fy"], zip(t, f)),
+                                         ["--rate", "250"], "rate 250 Hz does not match"),
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize("case", ["no stance", "one cut-off stance", "wrong sign", "kN read as N",
+                                  "kN below the threshold", "NaN sample", "rate against the time column"])  # fmt: skip
+def test_cli_identify_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys, case):
+    path, extra, message = _bad_files(tmp_path)[case]
+    out = tmp_path / "report"
+    assert main(["identify", str(path), "--vertical", "Fy", *extra, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and "Traceback" not in err
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".report")]
+
+
+@pytest.mark.slow
+def test_cli_identify_end_to_end_on_the_shipped_trial(tmp_path, capsys, monkeypatch):
+    import wobblejax._identify_report as report
+
+    out = tmp_path / "report"
+    args = ["identify", str(wj.example_trial()), "--rate", "300", "--vertical", "Fy", "--mass", "69",
+            "--stances", "2", "--screen", "64", "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    assert "wrote" in capsys.readouterr().out
+    text = (out / "report.md").read_text()
+    assert "## Verdict" in text and "R^2 over touchdown to the active peak" in text and "| k1 |" in text
+    for name in ("stances.png", "fit.png", "ensemble.png"):
+        assert f"]({name})" in text
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]  # no temporary folder left
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    # atomic: a run that fails while writing leaves the earlier report as it was, and no temporary folder
+    def broken(*a, **k):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(report, "_figures", broken)
+    assert main(args) != 0
+    capsys.readouterr()
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]

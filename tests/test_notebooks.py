@@ -17,6 +17,8 @@ NOTEBOOKS = [
     "sobol.ipynb",
     "published_figures.ipynb",
     "posterior.ipynb",
+    # a real runner: stances, a global search and two multi-stance fits, ~3 min in quick mode on 2 cores
+    pytest.param("real_runner.ipynb", marks=pytest.mark.slow),
 ]
 TIMEOUT_S = 300  # per cell
 

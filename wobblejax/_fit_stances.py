@@ -10,14 +10,17 @@ cannot take off (no push-off: section 2), so the fall to toe-off lies outside ev
 result says so. ``window=0.1`` fits the first 100 ms of each stance instead.
 
 Starts (a parallel multistart): ``screen`` candidate parameter sets, log-uniform about the start,
-are simulated in one batch by :func:`wobblejax.simulate_batch`; the ``starts`` whose GRF metrics
-(impact peak and time, active peak and time) lie closest to the stances' means are polished by the
-fit loop :func:`wobblejax._fit.fit`, and the best of them is the result.
+are simulated in vmapped chunks of :func:`wobblejax.simulate` on the fit's own grid (the batch path
+``simulate_batch`` returns metrics, not curves) and ranked by the whole fitted curve: the pooled
+squared residual over every stance's window, each stance at its best touchdown offset. Ranking by
+the curve, not by the peaks: a candidate with the right peaks can miss the rise between them. The
+best ``starts`` are polished by the fit loop :func:`wobblejax._fit.fit`; the best of them is the result.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Sequence
 
@@ -28,15 +31,17 @@ import numpy as np
 
 from . import _fit
 from ._identify import FITTABLE, UNITS, _base_values, check_structure
-from ._metrics import METRIC_KEYS
 from ._params import GRAVITY, Body, Shoe
-from ._simulate import simulate
+from ._model import touchdown_state
+from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, _solve, simulate
 
 DEFAULT_FREE = ("m1", "k1", "c1", "k2", "c2", "a", "c")
-SAVE_DT = 2.5e-4  # s: the model's grid, linearly interpolated to the samples
+SAVE_DT = 2.5e-4  # s: the screen's grid, linearly interpolated to the samples (the fit saves at them)
 DT_RANGE = (-0.004, 0.012)  # s: first contact to the threshold crossing (< 0 where the linear
 # interpolation between a sample before contact and one far above the threshold lands before contact)
 V0_RANGE = (0.05, 4.0)  # m/s
+SCREEN_MAX_STEPS = 1024  # a screened candidate needing more solver steps is dropped (Table 1: ~100 to 0.12 s);
+# in a vmapped chunk the slowest member sets the pace of all of them
 OUTSIDE_NOTE = ("the fall from the active peak to toe-off is outside the fit: the passive model has no "
                 "push-off and cannot take off (section 2)")  # fmt: skip
 
@@ -49,16 +54,20 @@ class _Grid:
 
 
 def _model(params, data):
+    """Model GRF (N) of every stance at its samples, (K, N): the solve of :func:`wobblejax.simulate`
+    (section 2) saved at exactly ``t_j + dt_k`` (no interpolation; before first contact the force is 0)."""
     body = Body(**{n: params[n] for n in Body.FIELDS})
     shoe = Shoe(**{n: params[n] for n in Shoe.FIELDS})
     grid = data["grid"]
     v0 = jnp.stack([params[f"v0_{k + 1}"] for k in range(grid.n_stances)])
     dt = jnp.stack([params[f"dt_{k + 1}"] for k in range(grid.n_stances)])
+    area, t1 = jnp.asarray(params["area"], jnp.float64), jnp.asarray(grid.t1, jnp.float64)
+    tols = jnp.asarray(DEFAULT_RTOL, jnp.float64), jnp.asarray(DEFAULT_ATOL, jnp.float64)
 
     def one(v0k, dtk, ts):
-        run = simulate(body, shoe, v0=v0k, area=params["area"], t1=grid.t1, save_dt=grid.save_dt, throw=False,
-                       adjoint=diffrax.ForwardMode())  # fmt: skip
-        return jnp.interp(ts + dtk, run.ts, run.grf)
+        run = _solve(body, shoe, touchdown_state(v0k), area, t1, *tols, n_save=ts.shape[0], max_steps=DEFAULT_MAX_STEPS,
+                     adjoint=diffrax.ForwardMode(), ts=jnp.maximum(ts + dtk, 0.0))  # fmt: skip
+        return run.grf
 
     return jax.vmap(one)(v0, dt, data["ts"])
 
@@ -80,7 +89,8 @@ class StanceFit:
         ts, grf, model: per stance, the fitted samples (s since threshold touchdown, N) and the model.
         r2, r2_per_stance, rmse_N, rmse_BW: goodness of fit over the window (pooled and per stance).
         impact: measured vs model impact peak (N) and time (ms since first contact), means over stances.
-        screened, screen_best: candidates screened by the batch and the metric distance of the best.
+        screened, screen_r2: candidates screened, and the pooled R^2 of each over the window (each
+            stance at its best touchdown offset, the shared v0), best first.
         notes: what lies outside the fit, structural notes.
     """
 
@@ -101,6 +111,7 @@ class StanceFit:
     rmse_BW: float
     impact: dict
     screened: int
+    screen_r2: np.ndarray
     notes: list[str]
     poorly_determined: list[str]
 
@@ -131,6 +142,7 @@ class StanceFit:
             "iterations": r.iterations,
             "n_obs": r.n_obs,
             "screened": self.screened,
+            "screen_best_r2": float(self.screen_r2[0]) if self.screen_r2.size else None,
             "wall_time_s": r.wall_time_s,
             "fixed": {k: v for k, v in r.fixed.items()},
             "notes": list(self.notes),
@@ -171,31 +183,65 @@ def _pick(stances, which) -> list[int]:
     return list(dict.fromkeys(picks))
 
 
-def _screen(base, free, targets, n, seed, spread, v0_guess):
-    """Draw n candidates (log-uniform, factor exp(+-spread) about base) and a v0 each; simulate them in
-    one batch; return them sorted by the relative metric distance to ``targets``."""
-    from ._sweep import simulate_batch
-
+def _draw(base, free, n, seed, spread, v0_guess):
+    """n candidates, log-uniform within a factor exp(+-spread) of ``base`` (exponents clipped to [0.2, 3.5]),
+    and a touchdown velocity each (m/s, within a factor 2 of ``v0_guess``)."""
     rng = np.random.default_rng(seed)
     cand = {name: base[name] * np.exp(rng.uniform(-spread, spread, n)) for name in free}
     for name in ("b", "d", "e"):
         if name in cand:
             cand[name] = np.clip(cand[name], 0.2, 3.5)
-    v0 = v0_guess * np.exp(rng.uniform(-0.7, 0.7, n))
+    return cand, v0_guess * np.exp(rng.uniform(-0.7, 0.7, n))
+
+
+@functools.partial(jax.jit, static_argnames=("t1",))
+def _screen_chunk(values, data, offsets, *, t1):
+    """Each candidate's GRF on the fit's save grid (one vmapped :func:`wobblejax.simulate`, failures NaN),
+    scored against every stance: the squared residual (N^2) over the window at each touchdown offset
+    of ``offsets`` (s). Returns the best offset's sum per stance (n, K) and that offset (n, K)."""
+
+    def one(v):
+        body = Body(**{n: v[n] for n in Body.FIELDS})
+        shoe = Shoe(**{n: v[n] for n in Shoe.FIELDS})
+        run = simulate(body, shoe, v0=v["v0"], area=v["area"], t1=t1, save_dt=SAVE_DT, rtol=1e-6,
+                       max_steps=SCREEN_MAX_STEPS, throw=False)
+
+        def at(dt):
+            model = jnp.interp(data["ts"] + dt, run.ts, run.grf)
+            return jnp.sum(data["weight"] * (model - data["grf"]) ** 2, axis=1)  # (K,)
+
+        sse = jax.vmap(at)(offsets)  # (n_offsets, K)
+        sse = jnp.where(jnp.isfinite(sse), sse, jnp.inf)
+        best = jnp.argmin(sse, axis=0)
+        return jnp.min(sse, axis=0), offsets[best]
+
+    return jax.vmap(one)(values)
+
+
+def _screen(base, free, data, n, seed, spread, v0_guess, chunk=256):
+    """Draw n candidates (:func:`_draw`), simulate them in batches of ``chunk`` and rank them by the
+    whole fitted curve: the pooled sum of squared residuals over every stance's window, each stance at
+    its best touchdown offset (1 ms grid over ``DT_RANGE``). Returns ``(values, v0, dt_per_stance, sse)``
+    tuples, best first."""
+    cand, v0 = _draw(base, free, n, seed, spread, v0_guess)
     values = {k: np.full(n, v) for k, v in base.items()}
     values.update(cand)
-    bodies = Body(**{f: values[f] for f in Body.FIELDS})
-    shoes = Shoe(**{f: values[f] for f in Shoe.FIELDS})
-    batch = simulate_batch(bodies, shoes, v0, t1=max(0.25, targets["active_time_s"] * 1.6), area=base["area"],
-                           progress=False)  # fmt: skip
-    by_key = {key: np.asarray(getattr(batch.metrics, name)) for name, key in METRIC_KEYS.items()}
-    dist = np.zeros(n)
-    for key, scale in (("impact_peak_N", targets["impact_peak_N"]), ("active_peak_N", targets["active_peak_N"]),
-                       ("impact_time_s", 0.01), ("active_time_s", 0.02)):  # fmt: skip
-        d = (by_key[key] - targets[key]) / scale
-        dist += np.where(np.isfinite(d), d**2, 1e6)
-    order = np.argsort(dist)
-    return [({name: float(cand[name][i]) for name in free}, float(v0[i]), float(dist[i])) for i in order]
+    values["v0"] = v0
+    offsets = jnp.arange(DT_RANGE[0], DT_RANGE[1] + 1e-9, 1e-3)
+    arrays = {k: data[k] for k in ("ts", "grf", "weight")}
+    size = min(chunk, n)
+    sse, dts = [], []
+    for start in range(0, n, size):
+        idx = np.minimum(np.arange(start, start + size), n - 1)  # the last chunk padded: one compile
+        part = {k: jnp.asarray(v[idx]) for k, v in values.items()}
+        s_k, dt_k = _screen_chunk(part, arrays, offsets, t1=data["grid"].t1)
+        take = min(size, n - start)
+        sse.append(np.asarray(s_k)[:take])
+        dts.append(np.asarray(dt_k)[:take])
+    sse, dts = np.concatenate(sse), np.concatenate(dts)
+    total = sse.sum(axis=1)
+    order = np.argsort(total)
+    return [({name: float(cand[name][i]) for name in free}, float(v0[i]), dts[i], float(total[i])) for i in order]
 
 
 def fit_stances(
@@ -211,7 +257,7 @@ def fit_stances(
     v0: float = 1.0,
     screen: int = 2048,
     starts: int = 3,
-    spread: float = 1.2,
+    spread: float = 2.3,
     seed: int = 0,
     max_iter: int = 60,
     max_factor: float = 2.0,
@@ -228,9 +274,11 @@ def fit_stances(
         which: ``"all"``, a count (spread evenly over the trial) or a list of 0-based indices.
         window: ``"active"`` (each stance's touchdown to its active peak) or an end time (s).
         v0: the touchdown velocity the screen is centred on (m/s).
-        screen: candidates simulated in one batch (0: no screen, start from ``body``/``shoe``).
+        screen: candidates simulated (in vmapped chunks) and ranked by the whole curve over the window
+            (0: no screen, start from ``body``/``shoe``).
         starts: how many of the best candidates the fit loop polishes.
-        spread: the screen's range, a factor ``exp(+-spread)`` about the start of each free name.
+        spread: the screen's range, a factor ``exp(+-spread)`` about the start of each free name
+            (default 2.3: a factor 10 either side).
         max_iter, max_factor: the fit loop's iteration limit; the interval factor above which a
             parameter is reported as poorly determined.
     """
@@ -260,22 +308,23 @@ def fit_stances(
     data = {"ts": jnp.asarray(T), "grf": jnp.asarray(F), "weight": jnp.asarray(W),
             "grid": _Grid(t1=t1, save_dt=SAVE_DT, n_stances=n_k)}  # fmt: skip
     base = _base_values(body, shoe, v0, area)
-    targets = {key: float(np.nanmean(stances.metric(key)[picks])) for key in
-               ("impact_peak_N", "impact_time_s", "active_peak_N", "active_time_s")}  # fmt: skip
-    targets["impact_time_s"] += 0.002  # model time starts at first contact, before the threshold
-    targets["active_time_s"] += 0.002
-    start_sets = [({n: base[n] for n in free}, v0, math.nan)]
+    start_sets = [({n: base[n] for n in free}, v0, np.full(n_k, 0.002), math.nan)]
+    screen_r2 = np.array([])
     if screen:
-        start_sets = _screen(base, free, targets, int(screen), seed, spread, v0)[: max(int(starts), 1)]
+        ranked = _screen(base, free, data, int(screen), seed, spread, v0)
+        pooled = F[W > 0]
+        screen_r2 = 1 - np.array([r[3] for r in ranked]) / float(np.sum((pooled - pooled.mean()) ** 2))
+        start_sets = ranked[: max(int(starts), 1)]
     transforms = {n: {"b": "interval:0:4", "d": "interval:0:4", "e": "interval:0:4"}.get(n, "log") for n in free}
     for k in range(n_k):
         transforms[f"v0_{k + 1}"] = f"interval:{V0_RANGE[0]}:{V0_RANGE[1]}"
         transforms[f"dt_{k + 1}"] = f"interval:{DT_RANGE[0]}:{DT_RANGE[1]}"
     inits = []
-    for values, v0k, _ in start_sets:
+    lo, hi = DT_RANGE[0] + 1e-4, DT_RANGE[1] - 1e-4  # strictly inside the interval transform
+    for values, v0k, dtk, _ in start_sets:
         init = dict(values)
         init.update({f"v0_{k + 1}": v0k for k in range(n_k)})
-        init.update({f"dt_{k + 1}": 0.002 for k in range(n_k)})
+        init.update({f"dt_{k + 1}": float(np.clip(dtk[k], lo, hi)) for k in range(n_k)})
         inits.append(init)
     fixed = {n: v for n, v in base.items() if n not in free and n != "v0"}
     result = _fit.fit(_residuals, inits[0], data, transforms=transforms, fixed=fixed, starts=inits, seed=seed,
@@ -286,7 +335,7 @@ def fit_stances(
     fitted_shoe = Shoe(**{n: values[n] for n in Shoe.FIELDS})
     v0s = np.array([result.values[f"v0_{k + 1}"] for k in range(n_k)])
     dts = np.array([result.values[f"dt_{k + 1}"] for k in range(n_k)])
-    model_all = np.asarray(_model({**{n: jnp.asarray(v) for n, v in {**fixed, **result.values}.items()}}, data))
+    model_all = np.asarray(result.residuals).reshape(F.shape) + F  # residual = model - measured where W = 1
     model = [model_all[k, : len(t)] for k, t in enumerate(ts)]
     pooled_f, pooled_m = np.concatenate(fs), np.concatenate(model)
     ss_res = float(np.sum((pooled_m - pooled_f) ** 2))
@@ -302,8 +351,8 @@ def fit_stances(
     return StanceFit(
         values={n: result.values[n] for n in free}, v0=v0s, dt=dts, result=result, body=fitted_body,
         shoe=fitted_shoe, area=area, stances_used=picks, ts=ts, grf=fs, model=model, r2=r2, r2_per_stance=r2_k,
-        rmse_N=rmse, rmse_BW=rmse / (mass * GRAVITY), impact=impact, screened=int(screen), notes=notes,
-        poorly_determined=poorly,
+        rmse_N=rmse, rmse_BW=rmse / (mass * GRAVITY), impact=impact, screened=int(screen), screen_r2=screen_r2,
+        notes=notes, poorly_determined=poorly,
     )  # fmt: skip
 
 

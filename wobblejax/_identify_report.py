@@ -159,7 +159,8 @@ def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, thresh
             f"(body weight from whole strides {found.body_weight_N / GRAVITY:.1f} kg). Fitted: "
             f"{len(fit.stances_used)} stances, each from touchdown to its active peak, free "
             f"{', '.join(fit.names)} shared, v0 and touchdown offset per stance; {fit.screened} candidates "
-            f"screened in one batch, the best polished; {fit.result.iterations} iterations ({fit.result.reason}).",
+            f"screened by the whole curve (a global search), the best polished; {fit.result.iterations} "
+            f"iterations ({fit.result.reason}).",
             "",
             "## Verdict",
             "",

@@ -19,7 +19,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--mass", type=finite_float("--mass"), help="body mass (kg)")
     parser.add_argument("--threshold", type=finite_float("--threshold"), default=20.0, help="touchdown level (N, 20)")
     parser.add_argument("--stances", default="10", help="stances fitted: a count spread over the trial (10) or 'all'")
-    parser.add_argument("--screen", type=int, default=2048, help="candidates screened in one batch (2048)")
+    parser.add_argument("--screen", type=int, default=2048,
+                        help="candidates screened by the whole curve, the best 3 polished (2048)")
     parser.add_argument("--out", default="wobblejax-identify", metavar="DIR", help="output folder")
 
 
