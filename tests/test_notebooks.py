@@ -17,7 +17,7 @@ NOTEBOOKS = [
     "sobol.ipynb",
     "published_figures.ipynb",
     "posterior.ipynb",
-    # a real runner: stances, a global search and two multi-stance fits, ~3 min in quick mode on 2 cores
+    # a real runner: stances, three global searches with their fits; 724 s in quick mode (2 cores, load ~11)
     pytest.param("real_runner.ipynb", marks=pytest.mark.slow),
 ]
 TIMEOUT_S = 300  # per cell
