@@ -17,6 +17,8 @@ NOTEBOOKS = [
     "sobol.ipynb",
     "published_figures.ipynb",
     "posterior.ipynb",
+    # a real runner: stances, three global searches with their fits; 724 s in quick mode (2 cores, load ~11)
+    pytest.param("real_runner.ipynb", marks=pytest.mark.slow),
 ]
 TIMEOUT_S = 300  # per cell
 
