@@ -55,12 +55,15 @@ def test_metrics_match_reference_at_random_parameters(seed):
     _assert_metrics_close(m, expected)
 
 
-@pytest.mark.parametrize("change, v0", [(dict(b=0.75), 1.0), (dict(b=0.67, e=0.31), 1.0), (dict(d=0.375), 1.0)])
+@pytest.mark.parametrize("change, v0", [(dict(b=0.75), 1.0), (dict(b=0.67, e=0.31), 1.0), (dict(d=0.375), 1.0),
+                                       (dict(d=0.5625), 1.0)])
 def test_impact_within_a_few_samples_of_touchdown_matches_reference(change, v0):
     """Impacts at 1.1, 0.75 and 0.92 ms: on the 0.1 ms grid alone the maximum loading rate was 44% and
     76% high and the impact time 2.6% early (issue 15); the fine first 2 ms must hold the contract.
     With d = 0.375 the 20% level comes 6 us after touchdown: on uniform 10 us fine samples the
-    maximum loading rate was 2.3x the reference's (the property test found it)."""
+    maximum loading rate was 2.3x the reference's; with d = 0.5625 the impact comes at 3.8 ms, after
+    the fine window, but the 20% level inside its first 0.1 ms: the grid alone was 1.2e-4 low (both
+    found by tests/pending_properties.py)."""
     expected = ref.metrics(shoe={**ref.HARD, **change}, v0=v0, with_max_loading_rate=True)
     shoe = wj.replace(wj.Shoe.hard(), **change)
     for save_dt in (1e-4, 5e-4):  # and independent of the save step

@@ -270,6 +270,11 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
         t_polished, _, rate_polished = _polish(run, fns, i, t_in, order=2, target=0.0)
         rate_polished = inside(t_polished, rate_polished)
         rate_in = jnp.where(bracketed, rate_polished, jnp.maximum(rate_in, rate_polished))
+    if run.fine_ts is not None:  # the grid's candidates after the fine window, for _fine_window
+        t_w = run.fine_ts[-1]
+        late = in_band & (ts >= t_w)
+        rate_late = jnp.maximum(jnp.where(t_in >= t_w, rate_in, -jnp.inf), jnp.max(jnp.where(late, df, -jnp.inf)))
+        rate_late = jnp.where(has_hi & (t_hi >= t_w), jnp.maximum(rate_late, rate_hi), rate_late)
     rate_in = jnp.where(jnp.any(in_band), jnp.maximum(rate_in, df[j_rate]), -jnp.inf)
     max_rate = jnp.maximum(jnp.maximum(rate_lo, rate_hi), rate_in)
     max_rate = jnp.where(has_lo & has_hi, max_rate, nan)
@@ -278,7 +283,7 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
     contact_time, took_off = _take_off(ts, f, df, ddf_at, idx > jnp.where(has_imp, i_imp, 0))
 
     if run.fine_ts is not None:
-        grid = (impact_time, impact_peak, max_rate, contact_time)
+        grid = (impact_time, impact_peak, max_rate, rate_late, contact_time)
         impact_time, impact_peak, max_rate, contact_time = _fine_window(run, fns, has_imp, took_off, *grid)
 
     ok = run.status == 0
@@ -312,7 +317,7 @@ def _take_off(ts, f, df, ddf_at, allowed):
     return ts[i_off] + tau, took_off
 
 
-def _fine_window(run: Run, fns, has_imp, took_off, impact_time, impact_peak, max_rate, contact_time):
+def _fine_window(run: Run, fns, has_imp, took_off, impact_time, impact_peak, max_rate, rate_late, contact_time):
     """The impact peak, its time, the maximum loading rate and the contact time again on
     ``run.fine_ts`` (``simulate`` saves the first 2 ms of contact there, ``FINE_DT`` apart), where
     they lie inside that window.
@@ -320,7 +325,10 @@ def _fine_window(run: Run, fns, has_imp, took_off, impact_time, impact_peak, max
     When the impact comes within a few samples of touchdown the grid's interpolant cannot follow the
     rise (``x^d``, d < 1, has unbounded derivatives at touchdown): with the impact at 0.75 ms the
     maximum loading rate was 76% off on the 0.1 ms grid, and within 1.5e-7 on 10 us samples. A
-    feature outside the window keeps the grid's value (its rise spans many samples there).
+    feature outside the window keeps the grid's value (its rise spans many samples there). The
+    loading band is taken here wherever its 20% edge lies in the window, even with the impact after
+    it (d = 0.5625 at 1 m/s: 20% inside the first 0.1 ms, the impact at 3.8 ms; the grid alone was
+    1.2e-4 low), with the grid's candidates after the window (``rate_late``).
     """
     ts, states = run.fine_ts, run.fine_states
     n = ts.shape[0]
@@ -336,15 +344,17 @@ def _fine_window(run: Run, fns, has_imp, took_off, impact_time, impact_peak, max
     inside = has_imp & found & (i_imp + 2 < n)  # the peak, with a sample after it, in the window
     impact_time, impact_peak = jnp.where(inside, t_fine, impact_time), jnp.where(inside, peak_fine, impact_peak)
     fine = eqx.tree_at(lambda r: (r.ts, r.states), run, (ts, states))
-    rate, t_hi = _band_rate(fine, fns, f, df, at, impact_peak, jnp.arange(n) < j_imp)
-    use_rate = inside & (t_hi < ts[-1])
+    rising = jnp.where(inside, jnp.arange(n) < j_imp, True)  # an impact after the window: all still rise
+    rate, has_lo, has_hi = _band_rate(fine, fns, f, df, at, impact_peak, rising)
+    rate = jnp.where(inside & has_hi, rate, jnp.maximum(rate, rate_late))
     t_off, off_fine = _take_off(ts, f, df, lambda k: at(k)[2], jnp.arange(n) > i_imp)
     contact_time = jnp.where(inside & took_off & off_fine, t_off, contact_time)
-    return impact_time, impact_peak, jnp.where(use_rate, rate, max_rate), contact_time
+    return impact_time, impact_peak, jnp.where(has_imp & has_lo, rate, max_rate), contact_time
 
 
 def _band_rate(run: Run, fns, f, df, at, impact_peak, rising):
-    """The largest dF/dt over the 20-80% band of the rise on ``run``'s samples, and the 80% time.
+    """The largest dF/dt over the part of the 20-80% band of the rise that ``run``'s samples cover
+    (to their end if the 80% level is not among them), whether the 20% and 80% levels were found.
 
     The band's edges are polished on the solution (``_polish``): the 20% level can lie inside the
     first sample interval after touchdown, where ``x^d`` (d < 1) leaves no interpolant accurate
@@ -359,13 +369,14 @@ def _band_rate(run: Run, fns, f, df, at, impact_peak, rising):
     level = jnp.stack([lo * impact_peak, hi * impact_peak])
     t_edge, _, rate_edge = jax.vmap(lambda *a: _polish(run, fns, *a, order=0))(i, t_edge, level)
     (t_lo, t_hi), (rate_lo, rate_hi) = t_edge, jnp.where(jnp.stack([has_lo, has_hi]), rate_edge, -jnp.inf)
+    t_hi = jnp.where(has_hi, t_hi, jnp.inf)
     in_band = (ts >= t_lo) & (ts <= t_hi)
     j_rate = jnp.argmax(jnp.where(in_band, df, -jnp.inf))
     t_in, rate_in, *_ = _refine_max(ts, j_rate, lambda k: at(k)[1:])
     rate_in = jnp.where((t_in >= t_lo) & (t_in <= t_hi), rate_in, -jnp.inf)
     rate_in = jnp.where(jnp.any(in_band), jnp.maximum(rate_in, df[j_rate]), -jnp.inf)
     rate = jnp.maximum(jnp.maximum(rate_lo, rate_hi), rate_in)
-    return jnp.where(has_lo & has_hi, rate, jnp.nan), jnp.where(has_hi, t_hi, jnp.inf)
+    return jnp.where(has_lo, rate, jnp.nan), has_lo, has_hi
 
 
 @jax.jit
