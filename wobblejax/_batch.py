@@ -36,11 +36,14 @@ import numpy as np
 from ._contact import contact_force
 from ._metrics import (
     IMPACT_WINDOW,
+    LOADING_BAND,
+    _crossing,
     _derivatives_at,
     _flow_derivatives,
-    _metrics_one,
+    _polish,
     _polish_maxima,
     _refine_max,
+    _state_at,
     _takeoff_time,
 )
 from ._model import ground_force, vector_field
@@ -104,17 +107,17 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
     t1_floor = float(t1)
     for _ in range(100):
         t1_floor = float(np.nextafter(t1_floor, -np.inf))
-    neg = jnp.full(n, -jnp.inf)
     false = jnp.zeros(n, bool)
-    # The record of the rise, one row per loop iteration (a rejected step repeats the sample): (rows + 1, 9, B).
-    record = jnp.zeros((rows + 1, 9, n)).at[0].set(jnp.concatenate([zero[None], y]))
-    nine = jnp.zeros((9, n))
+    # The record of the rise, one row (t, F, dF/dt, state) per loop iteration (a rejected step
+    # repeats the sample): (rows + 1, 11, B); row ``rows`` takes the writes past the record's end.
+    record = jnp.zeros((rows + 1, 11, n)).at[0].set(jnp.concatenate([jnp.stack([zero, f, df]), y]))
+    # Each feature's bracketing step (its start time, length and state), set when it is found.
+    bracket = dict(t=zero, h=zero, y=y)
     carry = dict(
         it=jnp.int32(0), t=zero, t_next=jnp.full(n, min(INITIAL_STEP, float(t1))), y=y, k=k, f=f, df=df,
         steps=jnp.zeros(n, jnp.int32), accepted=jnp.zeros(n, jnp.int32), status=jnp.where(invalid, 1, 0),
-        record=record, short=false, imp=false, minimum=false,
-        act_max=neg, act_next_due=false, act_prev=nine, act_cur=nine, act_next=nine,
-        off=false, off_t=zero, off_h=zero, off_y=y,
+        record=record, short=false, imp=false, minimum=false, act=jnp.full(n, -jnp.inf), off=false,
+        imp_at=bracket, act_at=bracket, off_at=bracket,
     )  # fmt: skip
 
     def running(c):
@@ -125,9 +128,10 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
         t, t_next, y0, k0 = c["t"], c["t_next"], c["y"], c["k"]
         y1, y_error, _, k1, _ = solver.step(_TERM, t, t_next, y0, args, k0, False)
         # diffrax.PIDController's error norm (RMS of the scaled error) and I controller, written out.
-        nan = jnp.isnan(y1).any(axis=0)
-        scale = atol + rtol * jnp.maximum(jnp.abs(y0), jnp.abs(jnp.where(nan, y0, y1)))
-        err = jnp.sqrt(sum((y_error[i] / scale[i]) ** 2 for i in range(8)) / 8)
+        nan = functools.reduce(jnp.logical_or, [jnp.isnan(y1[i]) for i in range(8)])
+        y1_or_y0 = jnp.where(nan, y0, y1)
+        err = jnp.sqrt(sum((y_error[i] / (atol + rtol * jnp.maximum(jnp.abs(y0[i]), jnp.abs(y1_or_y0[i])))) ** 2
+                           for i in range(8)) / 8)  # fmt: skip
         keep = err < 1
         failed = go & jnp.isnan(err)  # a NaN state or error estimate: the solver failed (status 3)
         accept = go & keep & ~failed
@@ -140,45 +144,36 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
         end = start + (t_next - t) * factor
         end = jnp.where(end > t1_floor, jnp.where(keep, t1, start + 0.5 * (t1 - start)), end)
 
-        # The GRF features, on the pair of samples (t, y0) -> (t_next, y1) of an accepted step.
+        # The GRF features (``_metrics_one``'s definitions) on the accepted step (t, y0) -> (t_next, y1).
         f0, df0 = c["f"], c["df"]
         f1, df1 = _force_and_rate(y1, k1, shoe, area)
-        imp_before = c["imp"]
-        new_imp = accept & ~imp_before & (df0 > 0) & (df1 <= 0) & (t <= IMPACT_WINDOW)
+        here = dict(t=t, h=t_next - t, y=y0)
+        imp_before, min_before = c["imp"], c["minimum"]
+        peak = accept & (df0 > 0) & (df1 <= 0)  # a local maximum of F inside the step
+        # Impact peak: the first local maximum in a step starting within the first 50 ms.
+        new_imp = peak & ~imp_before & (t <= IMPACT_WINDOW)
         imp = imp_before | new_imp
-        new_min = accept & imp_before & ~c["minimum"] & (df0 < 0) & (df1 >= 0)
-        minimum = c["minimum"] | new_min
+        # The first local minimum after it; then the active peak: the largest local maximum after that
+        # minimum (after touchdown if there is no impact peak: then every maximum starts past 50 ms).
+        new_min = accept & imp_before & ~min_before & (df0 < 0) & (df1 >= 0)
+        better = peak & ~new_imp & (~imp_before | min_before) & (jnp.maximum(f0, f1) > c["act"])
+        # Take-off: F returns to zero, in a step starting after the impact peak (after touchdown if none).
+        allowed = imp_before | (~imp & (c["accepted"] >= 1))
+        new_off = accept & allowed & ~c["off"] & (f0 > 0) & (f1 <= 0)
         # Record the rise: the sample after this iteration, for every member, until the impact peak
         # of every member is past or the record is full (then a member still rising is `short`).
         rising = ~imp_before & (t <= IMPACT_WINDOW)
         short = c["short"] | (go & rising & (c["it"] + 1 >= rows))
-        sample = jnp.concatenate([t_next[None], y1], axis=0)  # (9, B)
-        kept = jnp.where(accept, sample, jnp.concatenate([t[None], y0], axis=0))
-        row = jnp.minimum(c["it"] + 1, rows)  # row `rows` takes the writes past the record's end
-        record = jax.lax.dynamic_update_slice(c["record"], kept[None], (row, jnp.int32(0), jnp.int32(0)))
-        # Active peak: largest F after the first minimum past the impact peak (every sample if none yet).
-        candidate = accept & (~imp | minimum)
-        better = candidate & (f1 > c["act_max"]) & ~new_imp
-        previous = jnp.concatenate([t[None], y0], axis=0)
-        act_prev = jnp.where(better, previous, c["act_prev"])
-        act_cur = jnp.where(better, sample, c["act_cur"])
-        act_next = jnp.where(accept & c["act_next_due"] & ~better, sample, c["act_next"])
-        act_max = jnp.where(new_imp, -jnp.inf, jnp.where(better, f1, c["act_max"]))
-        act_next_due = jnp.where(better, True, jnp.where(accept | new_imp, False, c["act_next_due"]))
-        # Take-off: F returns to zero, in an interval starting after the impact peak (after touchdown if none).
-        allowed = imp_before | (~imp & (c["accepted"] >= 1))
-        new_off = accept & allowed & ~c["off"] & (f0 > 0) & (f1 <= 0)
-        off = (c["off"] | new_off) & ~new_imp
-
-        status = jnp.where(failed, 3, c["status"])
+        t_new, y_new, f_new, df_new = (jnp.where(accept, a, b) for a, b in ((t_next, t), (y1, y0), (f1, f0), (df1, df0)))
+        row = jnp.concatenate([jnp.stack([t_new, f_new, df_new]), y_new])
+        record = jax.lax.dynamic_update_slice(c["record"], row[None], (jnp.minimum(c["it"] + 1, rows), jnp.int32(0), jnp.int32(0)))
         return dict(
-            it=c["it"] + 1, t=jnp.where(accept, t_next, t), t_next=jnp.where(go, end, t_next),
-            y=_where(accept, y1, y0), k=_where(accept, k1, k0), f=jnp.where(accept, f1, f0),
-            df=jnp.where(accept, df1, df0), steps=c["steps"] + go, accepted=c["accepted"] + accept,
-            status=status, record=record, short=short, imp=imp, minimum=minimum,
-            act_max=act_max, act_next_due=act_next_due, act_prev=act_prev, act_cur=act_cur, act_next=act_next,
-            off=off, off_t=jnp.where(new_off, t, c["off_t"]), off_h=jnp.where(new_off, t_next - t, c["off_h"]),
-            off_y=_where(new_off, y0, c["off_y"]),
+            it=c["it"] + 1, t=t_new, t_next=jnp.where(go, end, t_next), y=y_new, k=_where(accept, k1, k0),
+            f=f_new, df=df_new, steps=c["steps"] + go, accepted=c["accepted"] + accept,
+            status=jnp.where(failed, 3, c["status"]), record=record, short=short, imp=imp,
+            minimum=min_before | new_min, act=jnp.where(better, jnp.maximum(f0, f1), c["act"]),
+            off=(c["off"] | new_off) & ~new_imp, imp_at=_where(new_imp, here, c["imp_at"]),
+            act_at=_where(better, here, c["act_at"]), off_at=_where(new_off, here, c["off_at"]),
         )  # fmt: skip
 
     c = jax.lax.while_loop(lambda c: jnp.any(running(c)), body_fn, carry)
@@ -186,50 +181,94 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
     return _features(c, body, shoe, area, status, rows)
 
 
+def _run(ts, states, body, shoe, area, grf=None):
+    """A Run of a few samples of one member (the metrics' helpers read their fields)."""
+    grf = ground_force(states, body, shoe, area) if grf is None else grf
+    return Run(ts=ts, states=states, grf=grf, status=jnp.int32(0), num_steps=jnp.int32(0), body=body, shoe=shoe,
+               area=area)  # fmt: skip
+
+
+def _peak_in_step(t0, h, y0, body, shoe, area):
+    """The maximum of F inside one step from (t0, y0) of length h: the metrics' quintic Hermite
+    refinement on the step's two ends, then their Newton polish on the solution (time (s), F (N))."""
+    start = _run(t0[None], y0[None], body, shoe, area)
+    ends = _run(jnp.stack([t0, t0 + h]), jnp.stack([y0, _state_at(start, 0, t0 + h)]), body, shoe, area)
+    at = _derivatives_at(ends)
+    found = _refine_max(ends.ts, jnp.int32(0), lambda k: at(k)[:3])
+    ((time, value),) = _polish_maxima(ends, _flow_derivatives(ends), found)
+    return time, value
+
+
+def _max_loading_rate(record, impact_peak, impact_end, body, shoe, area, rows: int):
+    """The largest dF/dt over the 20-80% band of the impact peak on the record of the rise
+    (``_metrics_one``'s band edges, interior maximum and polish, at the recorded samples)."""
+    ts, f, df, states = record[:, 0], record[:, 1], record[:, 2], record[:, 3:]
+    run = _run(ts, states, body, shoe, area, grf=f)
+    fns = _flow_derivatives(run)
+    idx = jnp.arange(ts.shape[0])
+    valid = idx < rows  # row `rows` took the writes past the record's end
+    ddf_at = lambda k: jax.vmap(fns[2])(states[jnp.clip(k, 0, rows - 1)])  # noqa: E731
+    # Intervals [i, i+1] of the rise up to the impact peak's step (a repeated sample never crosses).
+    rise = (idx < rows - 1) & (ts < impact_end)
+    lo, hi = LOADING_BAND
+    t_lo, _, has_lo, i_lo = _crossing(ts, f, df, ddf_at, lo * impact_peak, rise)
+    t_hi, _, has_hi, i_hi = _crossing(ts, f, df, ddf_at, hi * impact_peak, rise)
+    level = jnp.stack([lo * impact_peak, hi * impact_peak])
+    t_edge, _, rate_edge = jax.vmap(lambda *a: _polish(run, fns, *a, order=0))(
+        jnp.stack([i_lo, i_hi]), jnp.stack([t_lo, t_hi]), level
+    )
+    (t_lo, t_hi), (rate_lo, rate_hi) = t_edge, jnp.where(jnp.stack([has_lo, has_hi]), rate_edge, -jnp.inf)
+    # An interior maximum of dF/dt near the largest sampled one, between its distinct neighbours.
+    in_band = (ts >= t_lo) & (ts <= t_hi) & valid
+    j = jnp.argmax(jnp.where(in_band, df, -jnp.inf))
+    before = jnp.max(jnp.where((idx < j) & (ts < ts[j]), idx, 0))
+    later = (idx > j) & (ts > ts[j]) & valid
+    after = jnp.where(jnp.any(later), jnp.argmax(later), j)
+    three = jnp.stack([before, j, after])
+    near = _run(ts[three], states[three], body, shoe, area, grf=f[three])
+    at = _derivatives_at(near)
+    t_in, rate_in, i, bracketed = _refine_max(near.ts, jnp.int32(1), lambda k: at(k)[1:])
+    inside = lambda t, rate: jnp.where((t >= t_lo) & (t <= t_hi), rate, -jnp.inf)  # noqa: E731
+    rate_in = inside(t_in, rate_in)
+    t_polished, _, rate_polished = _polish(near, fns, i, t_in, order=2, target=0.0)
+    rate_polished = inside(t_polished, rate_polished)
+    rate_in = jnp.where(bracketed, rate_polished, jnp.maximum(rate_in, rate_polished))
+    rate_in = jnp.where(jnp.any(in_band), jnp.maximum(rate_in, df[j]), -jnp.inf)
+    max_rate = jnp.maximum(jnp.maximum(rate_lo, rate_hi), rate_in)
+    return jnp.where(has_lo & has_hi, max_rate, jnp.nan)
+
+
 def _features(c, body, shoe, area, status, rows):
-    """Refine the features tracked by the loop, once per member (the metrics' own refinement)."""
+    """Refine the features found by the loop, once per member (the metrics' own refinement)."""
     nan = jnp.nan
     ok = status == 0
 
-    def one(record, act, act_max, act_next_due, off, off_t, off_h, off_y, status, body, shoe):
-        # The rise: its distinct samples in order (a rejected step repeated one), then the last repeated.
-        new = jnp.concatenate([jnp.ones(1, bool), record[1:, 0] != record[:-1, 0]])
-        new = new & (jnp.arange(rows + 1) < rows)  # the last row takes the writes past the end
-        order = jnp.argsort(~new, stable=True)
-        count = jnp.sum(new)
-        order = jnp.where(jnp.arange(rows + 1) < count, order, order[count - 1])
-        record = record[order]
-        states = record[:, 1:]
-        run = Run(ts=record[:, 0], states=states, grf=ground_force(states, body, shoe, area), status=status,
-                  num_steps=jnp.int32(0), body=body, shoe=shoe, area=area)  # fmt: skip
-        rise = _metrics_one(run, polish=True)
-        # The active peak on its three samples (before, at and after the running maximum).
-        peak = Run(ts=act[:, 0], states=act[:, 1:], grf=ground_force(act[:, 1:], body, shoe, area),
-                   status=status, num_steps=jnp.int32(0), body=body, shoe=shoe, area=area)  # fmt: skip
-        at = _derivatives_at(peak)
-        found = _refine_max(peak.ts, jnp.int32(1), lambda i: at(i)[:3])
-        ((active_time, active_peak),) = _polish_maxima(peak, _flow_derivatives(peak), found)
-        has_act = (act_max > -jnp.inf) & ~act_next_due
-        # Take-off on its interval.
-        fns = _flow_derivatives(run)
-        contact_time = _takeoff_time(off_t, off_h, *(fn(off_y) for fn in fns[:3]))
-        return rise, active_time, active_peak, has_act, contact_time
+    def one(record, imp_at, act_at, off_at, f_end, body, shoe):
+        brackets = jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), imp_at, act_at)
+        times, peaks = jax.vmap(lambda b: _peak_in_step(b["t"], b["h"], b["y"], body, shoe, area))(brackets)
+        (impact_time, active_time), (impact_peak, active_peak) = times, peaks
+        max_rate = _max_loading_rate(record, impact_peak, imp_at["t"] + imp_at["h"], body, shoe, area, rows)
+        fns = _flow_derivatives(_run(off_at["t"][None], off_at["y"][None], body, shoe, area))
+        contact_time = _takeoff_time(off_at["t"], off_at["h"], *(fn(off_at["y"]) for fn in fns[:3]))
+        # A maximum is the active peak only if F does not end the window higher (the metrics' argmax).
+        has_act = (active_peak > f_end) & (active_peak > 0)
+        return impact_time, impact_peak, active_time, active_peak, max_rate, contact_time, has_act
 
-    act = jnp.stack([c["act_prev"], c["act_cur"], c["act_next"]]).transpose(2, 0, 1)  # (B, 3, 9)
-    rise, active_time, active_peak, has_act, contact_time = jax.vmap(one)(
-        c["record"].transpose(2, 0, 1), act, c["act_max"], c["act_next_due"], c["off"], c["off_t"], c["off_h"],
-        c["off_y"].T, status, body, shoe,
+    transpose = lambda b: dict(t=b["t"], h=b["h"], y=b["y"].T)  # noqa: E731
+    impact_time, impact_peak, active_time, active_peak, max_rate, contact_time, has_act = jax.vmap(one)(
+        c["record"].transpose(2, 0, 1), transpose(c["imp_at"]), transpose(c["act_at"]), transpose(c["off_at"]),
+        c["f"], body, shoe,
     )
-    has_imp = rise.has_impact_peak & ok & c["imp"]
-    has_act = has_act & ok
+    has_imp = c["imp"] & ok
+    has_act = has_act & (c["act"] > -jnp.inf) & ok
     took_off = c["off"] & ok
-    out = dict(
-        impact_peak=jnp.where(has_imp, rise.impact_peak, nan),
-        impact_time=jnp.where(has_imp, rise.impact_time, nan),
+    return dict(
+        impact_peak=jnp.where(has_imp, impact_peak, nan),
+        impact_time=jnp.where(has_imp, impact_time, nan),
         active_peak=jnp.where(has_act, active_peak, nan),
         active_time=jnp.where(has_act, active_time, nan),
-        loading_rate=jnp.where(has_imp, rise.loading_rate, nan),
-        max_loading_rate=jnp.where(has_imp, rise.max_loading_rate, nan),
+        loading_rate=jnp.where(has_imp, impact_peak / jnp.where(has_imp, impact_time, 1.0), nan),
+        max_loading_rate=jnp.where(has_imp, max_rate, nan),
         contact_time=jnp.where(took_off, contact_time, nan),
         has_impact_peak=has_imp,
         has_active_peak=has_act,
@@ -238,7 +277,6 @@ def _features(c, body, shoe, area, status, rows):
         num_steps=c["accepted"],
         short=c["short"] & c["imp"] & ok,
     )
-    return out
 
 
 @functools.lru_cache(maxsize=None)
