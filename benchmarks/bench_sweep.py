@@ -26,6 +26,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
@@ -40,7 +41,23 @@ sys.path.insert(0, str(HERE.parent / "tests"))  # the independent scipy model (t
 import _numba_kernel as nk  # noqa: E402
 import reference as ref  # noqa: E402
 
-NOTES = """## What was tried, and what it bought
+NOTES = """## What each step bought
+
+Not rerun by this script (each configuration is a compile of minutes on this machine); the figures of the
+runs that measured them, each a ratio within one run.
+
+| step | measured | bought |
+|---|---|---:|
+| naive: one vmap, dense 0.1 ms SaveAt, metrics in a second jit, one device | 2026-12-15, 4096 members: 1,266 simulations/s | |
+| chunks of 1024 (padded, one compile), metrics in the same jit | same run: 2,242 | 1.77x |
+| coarser save grid (1301 samples instead of 2501) | same run: 3,410 | 1.52x |
+| save at the solver's own steps, features polished, rtol 1e-6 (note 14) | same run: 13,844 | 4.06x |
+| batch axis sharded over 2 CPU devices (the replaced path) | same run: 20,445 | 1.48x |
+| the fused batch integrator, note 15 (one while-loop a device, features tracked, `_metrics_one` on a record) | 2026-12-16, 8,192 members, load 3.5-7.4: 4,082 against the replaced path's 3,641 | 1.12x |
+| features as bracketing steps, refinement on 2-3 rows, no sort (note 16) | 2026-12-16, 2,048 members, load 6-12: 3,563 against 3,240 | 1.10x |
+| loop and refinement as two programs (note 16) | 2026-12-16, 8,192 members, load 7-10: 2,716 against 2,482 | 1.09x |
+
+## What was tried, and what it bought
 
 Measured during development on this machine (2 shared cores, noisy: +-30% between runs), 256 members:
 
@@ -173,6 +190,33 @@ per member on one core at rtol 1e-6: XLA's batched arithmetic is not the limit; 
    without the sort, and the vmap-over-scalar comparison the issue asks for. Compile: 100-140 s for the first
    chunk shape under this load (the replaced path 100 s in the same run); quiet-machine figure not measured.
 
+16. **The features as bracketing steps, the refinement as a second program** (issue 11, 2026-12-16, second
+   session). The carry now holds, per feature, only its bracketing step (start time, length, start state:
+   impact peak, active peak, take-off), the record of the rise holds t, F, dF/dt (computed in the loop anyway)
+   and the state, and after the loop each peak is refined on its step (one Tsit5 step recomputes its end), the
+   band edges and the interior maximum of dF/dt on the 2-3 record rows around them: no `_metrics_one` over the
+   65 rows, no per-member sort. Same metrics as before to 4e-15 (impact and active peak, maximum loading rate)
+   and 1e-13 s (active time). The loop and the refinement are two compiled programs. A/B runs in one process
+   each (`/tmp` copies of the earlier versions; 2 CPU devices; load average 5-12 from other sessions, so only
+   ratios within a run compare): at 1024 members a device this version 3,563 simulations/s, note 15's 3,240,
+   numba 3,432 (**1.10x** note 15); the split into two programs 2,716 against 2,482 for the one-program
+   version at 4096 a device (**1.09x**, numba 4,197 in that run). Where the time goes now, at 4096 members a
+   device: the bare integrator (features removed by dead-code elimination) ran **1.90-1.94x numba** in two
+   runs (8,529 and 6,010 against 4,485 and 3,105 simulations/s); with the feature tracking and the record
+   1.35-1.36x numba (4,202 and 4,912); with the refinement after it 0.65-0.84x. Timed apart (load 11): the
+   loop 357 us per member (wall, 2 devices), the refinement 158. In XLA's compiled loop body an iteration is
+   48 fusions and 13 small copies, with 12 exps, 12 logs and 1 pow (the jvp of F at the new sample merged with
+   the step's last stage); the refinement program is 298 fusions with 68 exps, 68 logs and ~4,900 multiplies
+   a member, and its nested forward-mode derivatives (up to d3F/dt3 at ~10 points a member, each a jvp of a
+   jvp of a jvp through the vector field and the contact law) vectorize far worse than the loop: per
+   operation it costs several times the loop's. Compile of a chunk shape: the loop ~20 s, the refinement
+   ~135 s at load 11 (its derivative code is most of the compile). **So the issue's goals (>= 1.5x numba,
+   >= 3x the replaced path) are not met** (this run's table above); the bare integrator shows the goal is
+   within reach of the loop itself. What is left, not done for lack of time: the refinement's derivatives
+   written once for all features in one vectorized pass ((B,)-shaped, no per-member gathers: the features'
+   states stacked, F and its derivatives at all of them at once, then the Hermite/Newton arithmetic), which
+   would cut most of the 158 us; fewer carried arrays per iteration (the tracking's ~30% of the loop).
+
 **Against the goals**: the table above is the measurement. The numba kernel was given the same step-based peak
 extraction (its fastest form) as well as the grid form; the ratio in the first rows is against the faster one.
 Both now run at rtol 1e-6, and wobblejax needs fewer steps than the kernel (Tsit5 against Dormand-Prince, the
@@ -244,13 +288,13 @@ def _timed(fn, *args, repeat=1):
 # ---------------------------------------------------------------------------------------------- runs
 
 
-def run_wobblejax(v0s, *, devices=None, save_dt=_sweep.BATCH_SAVE_DT, chunk_size=None):
+def run_wobblejax(v0s, *, devices=None, save_dt=_sweep.BATCH_SAVE_DT, chunk_size=None, repeat=REPEAT):
     body, shoe = wj.Body(), wj.Shoe.hard()
     kw = dict(devices=devices, save_dt=save_dt, chunk_size=chunk_size, progress=False)
     ndev = len(devices or jax.devices())
     warm = min(len(v0s), (chunk_size or _sweep.MEMBERS_PER_DEVICE * ndev))
     wj.simulate_batch(body, shoe, v0s[:warm], **kw)  # compile the chunk shape
-    seconds, res = _timed(lambda: wj.simulate_batch(body, shoe, v0s, **kw), repeat=REPEAT)
+    seconds, res = _timed(lambda: wj.simulate_batch(body, shoe, v0s, **kw), repeat=repeat)
     return seconds, res
 
 
@@ -278,6 +322,74 @@ def run_numba(v0s, ts, at_steps=False, rtol=RTOL_COMPILED):
     seconds, out = _timed(lambda: nk.simulate_batch(params, v0s, ts, rtol, ATOL_COMPILED, at_steps),
                           repeat=REPEAT)  # fmt: skip
     return seconds, out
+
+
+def run_replaced(v0s, chunk_per_device=1024):
+    """The batch path the fused integrator replaced (issue 11): ``simulate``'s diffrax solve vmapped,
+    saving at the solver's steps into a step buffer, then the metrics (``_sweep._chunk``), chunks of
+    1024 per device sharded over every device. Returns (seconds, impact peaks)."""
+    body, shoe = wj.Body(), wj.Shoe.hard()
+    mesh = _sweep._mesh()
+    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
+    members = {f: np.full(len(v0s), float(getattr(body, f))) for f in wj.Body.FIELDS}
+    members.update({f: np.full(len(v0s), float(getattr(shoe, f))) for f in wj.Shoe.FIELDS})
+    members["v0"] = np.asarray(v0s)
+    chunk = chunk_per_device * len(jax.devices())
+
+    def go():
+        peaks = []
+        for s in range(0, len(v0s), chunk):
+            part = {k: jax.device_put(v[s : s + chunk], sharding) for k, v in members.items()}
+            m, _, _ = _sweep._chunk(part, jnp.float64(2.0), jnp.float64(_sweep.BATCH_RTOL), jnp.float64(1e-10),
+                                    t1=0.25, save_dt=None, max_steps=256)  # fmt: skip
+            peaks.append(m.impact_peak)
+        return np.concatenate([np.asarray(p) for p in jax.block_until_ready(peaks)])
+
+    go()  # compile
+    return _timed(go, repeat=REPEAT)
+
+
+ARITHMETIC = {"add", "sub", "mul", "div", "max", "min", "neg", "abs", "sqrt", "integer_pow", "sign", "square"}
+
+
+def step_op_counts():
+    """(exps, logs, other arithmetic) of one loop iteration's numerics per member: the Tsit5 step (six
+    new vector-field evaluations), the error norm and the controller's power, counted in its jaxpr."""
+    from wobblejax import _batch
+    from wobblejax._model import vector_field
+
+    args = (wj.Body(), wj.Shoe.hard(), 2.0)
+
+    def iteration(t, h, y, k):
+        y1, y_error, _, k1, _ = _batch.Tsit5().step(_batch._TERM, t, t + h, y, args, k, False)
+        scale = 1e-10 + 1e-6 * jnp.maximum(jnp.abs(y), jnp.abs(y1))
+        err = jnp.sqrt(sum((y_error[i] / scale[i]) ** 2 for i in range(8)) / 8)
+        return y1, k1, 0.9 * (1 / err) ** 0.2
+
+    y = jnp.full(8, 0.01)
+    counts: dict[str, int] = {}
+    for eqn in jax.make_jaxpr(iteration)(0.0, 1e-4, y, vector_field(0.0, y, args)).jaxpr.eqns:
+        counts[eqn.primitive.name] = counts.get(eqn.primitive.name, 0) + int(np.prod(eqn.outvars[0].aval.shape))
+    pows = counts.get("pow", 0)
+    return counts.get("exp", 0) + pows, counts.get("log", 0) + pows, sum(v for k, v in counts.items() if k in ARITHMETIC)
+
+
+def op_costs(n=4096, reps=64):
+    """Seconds per element of a float64 exp, a log and an arithmetic operation on one XLA device
+    (independent operations fused over n elements: throughput, as in the loop)."""
+    x = jax.device_put(jnp.linspace(0.5, 1.5, n), jax.devices()[0])
+    kernels = {
+        "exp": (lambda x: sum(jnp.exp(x * (1.0 + 1e-3 * i)) for i in range(reps)), 1),
+        "log": (lambda x: sum(jnp.log(x + 1e-3 * i) for i in range(reps)), 1),
+        "arithmetic": (lambda x: sum(x * (1.0 + 1e-3 * i) for i in range(reps)), 2),
+    }
+    out = {}
+    for name, (fn, ops) in kernels.items():
+        f = jax.jit(fn)
+        f(x).block_until_ready()
+        seconds, _ = _timed(lambda f=f: [f(x) for _ in range(20)][-1], repeat=5)
+        out[name] = seconds / 20 / (n * reps * ops)
+    return out
 
 
 def run_scipy(v0s, ts):
@@ -330,21 +442,31 @@ def main(argv=None) -> int:
 
     n_main = 2_000 if args.quick else 10_000
     n_scipy = 10 if args.quick else 40
-    n_naive = 1_000 if args.quick else 10_000
-    scaling = [100, 1_000, 10_000] if args.quick else [100, 1_000, 10_000, 100_000]
-    n_ablation = 1_024 if args.quick else 4_096
+    n_naive = 500 if args.quick else 2_000
+    scaling = [1_000, 10_000] if args.quick else [1_000, 10_000, 100_000, 1_000_000]
+    n_ablation = 2_048 if args.quick else 8_192
 
     v0s = np.linspace(0.2, 1.2, n_main)
     ts = _sweep.save_times(0.25, GRID_SAVE_DT)  # the save grid of the grid-based competitors
     devices = jax.devices()
     print(f"{len(devices)} XLA CPU devices; {n_main} members", flush=True)
     lines = []
+    load_start = os.getloadavg()[0]
 
+    t = time.perf_counter()
+    wj.simulate_batch(wj.Body(), wj.Shoe.hard(), v0s[: _sweep.MEMBERS_PER_DEVICE * len(devices)], progress=False)
+    t_first = time.perf_counter() - t  # the first chunk: both programs compiled, then run
     t_wj, res = run_wobblejax(v0s)
-    print(f"wobblejax batch: {t_wj:.2f} s", flush=True)
+    t_compile = t_first - t_wj * min(1.0, _sweep.MEMBERS_PER_DEVICE * len(devices) / n_main)
+    print(f"wobblejax batch: {t_wj:.2f} s (first chunk {t_first:.1f} s)", flush=True)
     t_nb_grid, nb = run_numba(v0s, ts)
     t_nb, nb_steps = run_numba(v0s, ts, at_steps=True)
     print(f"numba DP5(4):    {t_nb_grid:.2f} s on the grid, {t_nb:.2f} s at its steps", flush=True)
+    t_old, old_peaks = run_replaced(v0s)
+    print(f"replaced path:   {t_old:.2f} s", flush=True)
+    t_wj2, _ = run_wobblejax(v0s)  # again after the others: the machine is shared
+    t_nb2, _ = run_numba(v0s, ts, at_steps=True)
+    t_wj, t_nb = min(t_wj, t_wj2), min(t_nb, t_nb2)
     sub = v0s[np.linspace(0, n_main - 1, n_scipy).round().astype(int)]
     t_sp_sub, sp = min((run_scipy(sub, ts) for _ in range(REPEAT)), key=lambda r: r[0])
     t_sp = t_sp_sub * n_main / n_scipy
@@ -358,21 +480,19 @@ def main(argv=None) -> int:
     d_nb_imp = np.nanmax(np.abs(nb[:, 0] / m.impact_peak - 1))
     d_nb_act = np.nanmax(np.abs(nb[:, 2] / m.active_peak - 1))
     d_nbs_imp = np.nanmax(np.abs(nb_steps[:, 0] / m.impact_peak - 1))
+    d_old_imp = np.nanmax(np.abs(old_peaks / m.impact_peak - 1))
     idx = np.searchsorted(v0s, sub)
     d_sp_imp = np.nanmax(np.abs(sp[:, 0] / m.impact_peak[idx] - 1))
     batch_naive = wj.simulate_batch(wj.Body(), wj.Shoe.hard(), np.linspace(0.2, 1.2, n_naive), progress=False)
     d_nv_imp = np.nanmax(np.abs(np.asarray(nv.impact_peak) / batch_naive.metrics.impact_peak - 1))
     d_nv_act = np.nanmax(np.abs(np.asarray(nv.active_peak) / batch_naive.metrics.active_peak - 1))
 
-    # What each step bought (one configuration at a time, same members).
+    # One device against all of them, and the chunk size (same members).
     va = np.linspace(0.2, 1.2, n_ablation)
-    t_a0, _ = run_naive(va)
-    t_a1, _ = run_wobblejax(va, devices=devices[:1], save_dt=1e-4)
-    t_a2, _ = run_wobblejax(va, devices=devices[:1], save_dt=GRID_SAVE_DT)
-    t_a3, _ = run_wobblejax(va, devices=devices[:1])
-    t_a4, _ = run_wobblejax(va, devices=devices)
+    t_one, _ = run_wobblejax(va, devices=devices[:1])
+    t_all, _ = run_wobblejax(va, devices=devices)
     chunk_rows = []
-    for per_device in (64, 128, 256, 512, 1024, 2048):
+    for per_device in (1024, 2048, 4096):
         t_c, _ = run_wobblejax(va, chunk_size=per_device * len(devices))
         chunk_rows.append((per_device, t_c))
     print("ablation done", flush=True)
@@ -380,9 +500,17 @@ def main(argv=None) -> int:
     # Linear scaling of the wobblejax batch.
     scale_rows = []
     for n in scaling:
-        t_s, r = run_wobblejax(np.linspace(0.2, 1.2, n))
+        t_s, r = run_wobblejax(np.linspace(0.2, 1.2, n), repeat=REPEAT if n <= 10_000 else 1)
         scale_rows.append((n, t_s, int((r.status != 0).sum())))
         print(f"scaling {n}: {t_s:.2f} s", flush=True)
+
+    # The physical limit: one accepted step's exps, logs and arithmetic at this machine's cost of each.
+    exps, logs, arith = step_op_counts()
+    cost = op_costs()
+    step_ns = (exps * cost["exp"] + logs * cost["log"] + arith * cost["arithmetic"]) * 1e9
+    steps = float(np.mean(res.num_steps))
+    limit = len(devices) / (steps * step_ns * 1e-9)  # one device per core
+    load_end = os.getloadavg()[0]
 
     thr = lambda n, t: n / t  # noqa: E731
     jax_version = f"jax {jax.__version__}, jaxlib {jax.lib.__version__}" if hasattr(jax, "lib") else jax.__version__
@@ -401,7 +529,7 @@ def main(argv=None) -> int:
         + (" (--quick)" if args.quick else "") + ".",
         "",
         f"- machine: {_cpu_name()}, {os.cpu_count()} cores ({platform.system()} {platform.release()}); "
-        f"load average {os.getloadavg()[0]:.1f} at the start",
+        f"load average {load_start:.1f} at the start, {load_end:.1f} at the end (2 cores shared with other sessions: absolute figures move between runs, ratios taken in this run compare)",
         f"- {jax_version}, diffrax {diffrax.__version__}, numba {numba.__version__}, numpy {np.__version__}, "
         f"Python {platform.python_version()}; git {commit}",
         f"- XLA: {len(devices)} CPU devices (`XLA_FLAGS={os.environ.get('XLA_FLAGS', '')}`), float64",
@@ -413,55 +541,57 @@ def main(argv=None) -> int:
         "",
         "| implementation | members | seconds | simulations/s | wobblejax is |",
         "|---|---:|---:|---:|---:|",
-        f"| wobblejax `simulate_batch` (Tsit5, rtol {RTOL_BATCH}, default accuracy; chunks sharded over "
-        f"{len(devices)} devices) | {n_main} | {t_wj:.2f} | {thr(n_main, t_wj):,.0f} | 1 |",
+        f"| wobblejax `simulate_batch`: the fused batch integrator (Tsit5, rtol {RTOL_BATCH}, default accuracy; "
+        f"chunks sharded over {len(devices)} devices) | {n_main} | {t_wj:.2f} | {thr(n_main, t_wj):,.0f} | 1 |",
+        f"| the batch path it replaced (simulate's diffrax solve vmapped, step buffer, metrics after; "
+        f"sharded, 1024 per device) | {n_main} | {t_old:.2f} | {thr(n_main, t_old):,.0f} | **{t_old / t_wj:.2f}x** |",
         f"| numba Dormand-Prince 5(4), rtol 1e-6, `prange` over {os.cpu_count()} cores, peaks from its own "
         f"steps | {n_main} | {t_nb:.2f} | {thr(n_main, t_nb):,.0f} | **{t_nb / t_wj:.2f}x** |",
         f"| the same numba kernel sampling a {len(ts)}-point grid with its dense output | {n_main} | "
         f"{t_nb_grid:.2f} | {thr(n_main, t_nb_grid):,.0f} | {t_nb_grid / t_wj:.2f}x |",
         f"| scipy `solve_ivp` RK45, rtol 1e-6, Python loop ({n_scipy} members, extrapolated) | {n_main} | "
         f"{t_sp:.1f} | {thr(n_main, t_sp):,.0f} | **{t_sp / t_wj:.0f}x** |",
-        f"| naive diffrax: one `vmap` over the whole batch, dense SaveAt (2501 samples), one device | {n_naive} | "
-        f"{t_nv:.2f} | {thr(n_naive, t_nv):,.0f} | **{t_nv_scaled / t_wj:.1f}x** |",
+        f"| naive diffrax: one `vmap` over the whole batch, dense SaveAt (2501 samples), one device ({n_naive} "
+        f"members, extrapolated) | {n_main} | {t_nv_scaled:.2f} | {thr(n_naive, t_nv):,.0f} | **{t_nv_scaled / t_wj:.1f}x** |",
+        f"| physical limit on paper: {steps:.0f} accepted steps a member, each {exps} exps, {logs} logs and "
+        f"{arith} other float64 operations, at this run's measured cost of each on one XLA device "
+        f"(exp {cost['exp'] * 1e9:.1f} ns, log {cost['log'] * 1e9:.1f} ns, other {cost['arithmetic'] * 1e9:.2f} ns: "
+        f"{step_ns:.0f} ns a member-step), {len(devices)} cores | {n_main} | {n_main / limit:.2f} | {limit:,.0f} | "
+        f"{limit / thr(n_main, t_wj):.2f}x below it |",
         "",
-        "Ratios are wobblejax throughput / the other's throughput (goals: >= 1.0x numba, >= 200x scipy). "
-        "wobblejax, numba and scipy: best of 3 warm runs; naive diffrax (10 s): one. "
-        "Mean accepted steps per member: wobblejax "
-        f"{np.mean(res.num_steps):.0f}, numba {np.mean(nb_steps[:, 4]):.0f}.",
+        "Ratios are wobblejax throughput / the other's throughput (issue 11's goals: >= 1.5x numba at its own "
+        f"steps, >= 3x the replaced path; measured: **{t_nb / t_wj:.2f}x** and **{t_old / t_wj:.2f}x**, so "
+        + ("both goals are met" if t_nb / t_wj >= 1.5 and t_old / t_wj >= 3 else
+           "the numba goal is met, the replaced-path goal is not" if t_nb / t_wj >= 1.5 else
+           "the replaced-path goal is met, the numba goal is not" if t_old / t_wj >= 3 else "neither goal is met")
+        + "). wobblejax and numba: best of 3 warm runs, twice, interleaved with the others; scipy best of 3; naive "
+        f"diffrax one. Compile of the default chunk shape ({_sweep.MEMBERS_PER_DEVICE} members a device: the loop "
+        f"and the refinement, two programs): {t_compile:.0f} s at this load. Mean accepted steps per member: wobblejax "
+        f"{np.mean(res.num_steps):.0f}, numba {np.mean(nb_steps[:, 4]):.0f}. The physical limit counts only the "
+        "step's own arithmetic (no loop, no lockstep wait for a chunk's slowest member, no feature tracking), "
+        "so the distance to it is the whole overhead of the batch.",
         "",
         "Agreement of the peaks (same model, different integrators): "
         f"numba (grid) vs wobblejax impact {d_nb_imp:.1e}, active {d_nb_act:.1e}, numba (steps) impact "
-        f"{d_nbs_imp:.1e} (max relative; numba runs at rtol 1e-6); "
-        f"scipy vs wobblejax impact {d_sp_imp:.1e}; naive (simulate's 0.1 ms grid) vs the batch (solver steps): impact "
-        f"{d_nv_imp:.1e}, active {d_nv_act:.1e}. "
+        f"{d_nbs_imp:.1e} (max relative; numba runs at rtol 1e-6); the replaced path vs wobblejax impact "
+        f"{d_old_imp:.1e}; scipy vs wobblejax impact {d_sp_imp:.1e}; naive (simulate's 0.1 ms grid) vs the batch "
+        f"(solver steps): impact {d_nv_imp:.1e}, active {d_nv_act:.1e}. "
         f"Failed members in the wobblejax batch: {int((res.status != 0).sum())}.",
         "",
-        f"## What each step bought ({n_ablation} members)",
+        f"## Devices and chunk size ({n_ablation} members)",
         "",
-        "| configuration | seconds | simulations/s | vs previous |",
-        "|---|---:|---:|---:|",
-        f"| naive: one vmap, dense 0.1 ms SaveAt (2501 samples), metrics in a second jit, one device | {t_a0:.2f} | "
-        f"{thr(n_ablation, t_a0):,.0f} | |",
-        f"| chunks of {_sweep.MEMBERS_PER_DEVICE} (padded, one compile), metrics in the same jit, one device | "
-        f"{t_a1:.2f} | {thr(n_ablation, t_a1):,.0f} | {t_a0 / t_a1:.2f}x |",
-        f"| + coarser save grid ({len(ts)} samples instead of 2501) | {t_a2:.2f} | {thr(n_ablation, t_a2):,.0f} | "
-        f"{t_a1 / t_a2:.2f}x |",
-        f"| + save at the solver's own steps, no interpolation (the default; there rtol {RTOL_BATCH} instead of "
-        f"{RTOL_GRID}, features polished: note 14) | {t_a3:.2f} | {thr(n_ablation, t_a3):,.0f} | {t_a2 / t_a3:.2f}x |",
-        f"| + batch axis sharded over {len(devices)} CPU devices | {t_a4:.2f} | {thr(n_ablation, t_a4):,.0f} | "
-        f"{t_a3 / t_a4:.2f}x |",
-        "",
-        "Chunk size (members per device per compiled call), default configuration:",
-        "",
-        "| per device | seconds | simulations/s |",
-        "|---:|---:|---:|",
-        *[f"| {c} | {t:.2f} | {thr(n_ablation, t):,.0f} |" for c, t in chunk_rows],
+        "| configuration | seconds | simulations/s |",
+        "|---|---:|---:|",
+        f"| one XLA CPU device | {t_one:.2f} | {thr(n_ablation, t_one):,.0f} |",
+        f"| {len(devices)} devices (`shard_map`, the default) | {t_all:.2f} | {thr(n_ablation, t_all):,.0f} |",
+        *[f"| {len(devices)} devices, {c} members a device a chunk | {t:.2f} | {thr(n_ablation, t):,.0f} |"
+          for c, t in chunk_rows],
         "",
         "## Scaling with batch size (wobblejax, default configuration)",
         "",
         "| members | seconds | microseconds per member | failed |",
         "|---:|---:|---:|---:|",
-        *[f"| {n} | {t:.3f} | {t / n * 1e6:.0f} | {f} |" for n, t, f in scale_rows],
+        *[f"| {n:,} | {t:.3f} | {t / n * 1e6:.1f} | {f} |" for n, t, f in scale_rows],
         "",
         NOTES,
         HOWTO,

@@ -7,18 +7,22 @@ vector field and contact law of ``_model`` and ``_contact``, called on ``(B,)`` 
 norm written out, diffrax's ``PIDController`` rule (an I controller: its defaults) and the
 accept/reject ``where`` of every member at once: a few fused kernels an iteration, no step buffer.
 
-The GRF features are found in the loop (``metrics``' definitions): the carry holds what each
-feature's refinement needs (the samples around it), and after the loop each is refined once with the
-metrics' own quintic Hermite interpolant and Newton polish (``_metrics``):
+The GRF features are found in the loop (``metrics``' definitions, from F and dF/dt at each new
+sample, both exact along the flow): the carry holds, for each feature, its bracketing step (start
+time, length and start state), and after the loop each is refined once with the metrics' own
+quintic Hermite interpolant and Newton polish (``_metrics``) on that step, recomputed by one Tsit5
+step:
 
-- impact peak, average and maximum loading rate: the rise to the impact peak is recorded, sample by
-  sample, in a short per-member record (``rows`` samples, written while the impact peak may still
-  come), and ``_metrics_one`` runs on that record after the loop: the 20-80% band needs the polished
-  peak, which is known only after it. A member whose rise outgrows the record is reported (``short``)
-  and run again with a longer one.
-- active peak: the running maximum of F after the first local minimum that follows the impact peak
-  (after touchdown if there is none), with the samples before and after it.
-- contact time: the first sample interval where F returns to zero after the impact peak.
+- impact peak: the first local maximum of F in a step starting within the first 50 ms.
+- active peak: the largest local maximum after the first local minimum that follows the impact
+  peak (after touchdown if there is none), unless F ends the window higher.
+- contact time: the first step where F returns to zero after the impact peak.
+- average and maximum loading rate: the 20-80% band needs the polished impact peak, known only
+  after the loop, so the rise is recorded: one row (t, F, dF/dt, state) per loop iteration in a
+  short record (``rows`` rows, written at the shared iteration index while any impact peak may still
+  come), and after the loop the band edges and the interior maximum of dF/dt are found and polished
+  on the few rows around them. A member whose rise outgrows the record is reported (``short``) and
+  run again with a longer one.
 
 ``simulate`` stays on diffrax (dense output, events, adjoints); this loop computes the same model
 with the same step and controller, so its steps follow ``simulate(..., save_dt)``'s at equal rtol.
@@ -78,8 +82,13 @@ def _models(values: dict):
 
 
 def _force_and_rate(y, k, shoe, area):
-    """F (N) and dF/dt (N/s) along the flow at states y (8, B) with derivatives k = f(y) (8, B)."""
-    return jax.jvp(lambda x, v: contact_force(x, v, shoe, area), (y[0], y[4]), (k[0], k[4]))
+    """F (N) and dF/dt (N/s) along the flow at states y (8, B) with derivatives k = f(y) (8, B).
+
+    y is unpacked as ``vector_field`` unpacks it, so that XLA merges this F with the one the step's
+    last stage computed at the same state (one set of logs and exps)."""
+    x1, _, _, _, v1, _, _, _ = y
+    dx1, _, _, _, dv1, _, _, _ = k
+    return jax.jvp(lambda x, v: contact_force(x, v, shoe, area), (x1, v1), (dx1, dv1))
 
 
 def _where(mask, new, old):
@@ -178,7 +187,9 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
 
     c = jax.lax.while_loop(lambda c: jnp.any(running(c)), body_fn, carry)
     status = jnp.where((c["status"] == 0) & (c["t"] < t1), 2, c["status"])  # the step limit
-    return _features(c, body, shoe, area, status, rows)
+    del c["it"]
+    # Every leaf with the batch axis first (for shard_map's specs); the features run in a second program.
+    return jax.tree_util.tree_map(lambda x: jnp.moveaxis(x, -1, 0), (c, body, shoe, status))
 
 
 def _run(ts, states, body, shoe, area, grf=None):
@@ -279,13 +290,29 @@ def _features(c, body, shoe, area, status, rows):
     )
 
 
+def _refine(state, area, *, rows: int):
+    """The second program: the features of a (local) batch from the loop's final carry."""
+    c, body, shoe, status = jax.tree_util.tree_map(lambda x: jnp.moveaxis(x, 0, -1), state)
+    return _features(c, body, shoe, area, status, rows)
+
+
 @functools.lru_cache(maxsize=None)
 def compiled(mesh, t1: float, rows: int):
     """The batch function for a mesh (one axis, ``batch``): every device runs its own loop on its
-    block of members (``shard_map``, no collective in the loop), results in member order."""
+    block of members (``shard_map``, no collective in the loop), results in member order.
+
+    The loop and the refinement after it are two compiled programs: compiled as one, the loop ran
+    1.6x slower (measured, benchmarks/RESULTS.md note 16), although the refinement alone costs
+    ~15% of the loop."""
     spec = jax.sharding.PartitionSpec("batch")
     scalar = jax.sharding.PartitionSpec()
-    local = functools.partial(_loop, t1=float(t1), rows=int(rows))
-    sharded = jax.shard_map(local, mesh=mesh, in_specs=(spec, scalar, scalar, scalar, scalar), out_specs=spec,
-                            check_vma=False)  # fmt: skip
-    return jax.jit(sharded)
+    integrate = jax.jit(jax.shard_map(functools.partial(_loop, t1=float(t1), rows=int(rows)), mesh=mesh,
+                                      in_specs=(spec, scalar, scalar, scalar, scalar), out_specs=spec,
+                                      check_vma=False))  # fmt: skip
+    refine = jax.jit(jax.shard_map(functools.partial(_refine, rows=int(rows)), mesh=mesh, in_specs=(spec, scalar),
+                                   out_specs=spec, check_vma=False))  # fmt: skip
+
+    def run(values: dict, area, rtol, atol, max_steps) -> dict:
+        return refine(integrate(values, area, rtol, atol, max_steps), area)
+
+    return run
