@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import diffrax
@@ -380,7 +381,20 @@ def metrics(run: Run) -> Metrics:
     also polish each feature on the solution itself: ``simulate_batch``.) A feature that does not
     exist is NaN, with its flag False.
     """
-    return _metrics_jit(run)
+    leaves, treedef = jax.tree_util.tree_flatten(run)
+    if any(isinstance(leaf, jax.core.Tracer) for leaf in leaves):  # inside the caller's jit/grad/vmap
+        return _metrics_jit(run)
+    from . import _programs  # a concrete Run: the stored program, traced once across processes
+
+    def build():
+        def program(*leaves):
+            found = _metrics_jit(jax.tree_util.tree_unflatten(treedef, leaves))
+            return {f.name: getattr(found, f.name) for f in dataclasses.fields(found)}
+
+        return program
+
+    out = _programs.run("metrics", build, leaves, tree=str(treedef))
+    return Metrics(**{name: jnp.asarray(value) for name, value in out.items()})
 
 
 def _takeoff_time(t0, h, f, df, ddf):

@@ -91,4 +91,8 @@ def check_field(name: str, values) -> None:
 
 #: simulate's default save step (s, 0.1 ms) and the most save times it allocates (t1 / save_dt).
 DEFAULT_SAVE_DT = 1e-4
+#: simulate's default tolerances of the adaptive Tsit5 solver, and its step limit.
+DEFAULT_RTOL = 1e-7
+DEFAULT_ATOL = 1e-10
+DEFAULT_MAX_STEPS = 20_000
 MAX_SAVES = 10_000_000

@@ -41,10 +41,11 @@ def raise_on_failure(outputs, status, messages: dict[int, str]):
         raise SolveError(messages.get(code, STATUS.get(code, "failed")) + where)
     return outputs
 
-DEFAULT_RTOL = 1e-7
-DEFAULT_ATOL = 1e-10
-from ._names import DEFAULT_SAVE_DT as DEFAULT_SAVE_DT  # noqa: E402  (s, 0.1 ms; plain Python, for the CLI)
-DEFAULT_MAX_STEPS = 20_000
+# simulate's defaults, kept in _names (plain Python) so the command line reads them without jax.
+from ._names import DEFAULT_ATOL as DEFAULT_ATOL  # noqa: E402
+from ._names import DEFAULT_MAX_STEPS as DEFAULT_MAX_STEPS  # noqa: E402
+from ._names import DEFAULT_RTOL as DEFAULT_RTOL  # noqa: E402
+from ._names import DEFAULT_SAVE_DT as DEFAULT_SAVE_DT  # noqa: E402  (s, 0.1 ms)
 #: Most saved samples of one run: 1e7 states are 640 MB (t1 up to 1000 s at 0.1 ms).
 from ._names import MAX_SAVES as MAX_SAVES  # noqa: E402
 #: First solver step (s). At touchdown x1 = 0, where the contact law's x^d (d < 1) has an unbounded

@@ -146,7 +146,7 @@ def inputs_record(body=None, shoe=None, **values) -> dict:
 
 def solve_inputs(body, shoe, args) -> dict:
     """``inputs_record`` of one running simulation: body, shoe, v0, t1, area and simulate's tolerances."""
-    from .._simulate import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_SAVE_DT
+    from .._names import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_SAVE_DT
 
     solver = {"rtol": DEFAULT_RTOL, "atol": DEFAULT_ATOL, "save_dt__s": DEFAULT_SAVE_DT}
     return inputs_record(body, shoe, **{"v0__m/s": args.v0, "t1__s": args.t1, "area": 2.0}, **solver)

@@ -35,12 +35,12 @@ def write_trace(run, path) -> None:
 
 def run(args) -> int:
     body, shoe = model_from_args(args)
-    from .._metrics import metrics
-    from .._simulate import simulate
+    from .._programs import as_run, metrics_dict, simulate_with_metrics
 
     with busy(args, "solving (a first run also compiles)"):
-        result = simulate(body, shoe, v0=args.v0, t1=args.t1)
-        values = metrics(result).to_dict()
+        out = simulate_with_metrics(body, shoe, v0=args.v0, t1=args.t1)  # one stored program
+        values = metrics_dict(out["metrics"])
+    result = as_run(out, body, shoe) if args.csv or args.plot else None
     if args.csv:
         write_trace(result, args.csv)
     if args.plot:

@@ -1,0 +1,246 @@
+"""Whole programs traced once and kept on disk, so that a later process skips tracing and lowering.
+
+JAX's persistent compilation cache (``_config``) saves the XLA compile of a program, but every new
+process still traces the Python code and lowers it to StableHLO before it can look the compile up:
+seconds per command. Here a top-level program (a function of flat arrays returning a dict or tuple
+of arrays) is traced once, exported (``jax.export``) and stored; a later process loads it (~1 ms),
+lowers the stored module (no tracing, no diffrax import) and finds its compile in JAX's cache.
+
+An entry's key holds the program's name and static arguments, the shapes and dtypes of its inputs,
+the device count and platform, the versions of jax, jaxlib, diffrax, equinox and optax, the flags
+that change tracing (x64, ``EQX_ON_ERROR``) and a hash of every source file of the package: an edit,
+an upgrade or another machine's setup makes a new key, so a stale entry is never used. A damaged
+entry (it cannot be read, or its module cannot be lowered) is traced again, with a warning. Entries
+are written beside their final name and moved into place (``os.replace``), so concurrent writers are
+safe. The entries live in ``programs/`` inside the compilation cache folder: ``clear()`` (or
+removing that folder) empties it; ``WOBBLEJAX_PROGRAM_CACHE=0`` turns it off.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import hashlib
+import json
+import logging
+import os
+import pickle
+import sys
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from ._atomic import atomic_path
+
+log = logging.getLogger(__name__)
+
+#: What this process did, per program name (for tests and benchmarks): ``traced`` (exported now,
+#: a first run or a new key), ``loaded`` (from disk), ``damaged`` (an entry that had to be redone).
+EVENTS: dict[str, list[str]] = {"traced": [], "loaded": [], "damaged": []}
+
+_CALLABLES: dict[str, Callable] = {}  # key -> the jitted call of its exported program (this process)
+_SOURCE_HASH: list[str] = []
+
+
+def enabled() -> bool:
+    return os.environ.get("WOBBLEJAX_PROGRAM_CACHE", "1") not in ("0", "false", "no", "")
+
+
+def folder() -> Path:
+    """Where the programs are kept: ``programs/`` in the compilation cache folder of ``_config``."""
+    from ._config import cache_dir
+
+    return cache_dir() / "programs"
+
+
+def clear() -> int:
+    """Remove every stored program (and forget this process's); returns how many files were removed."""
+    _CALLABLES.clear()
+    removed = 0
+    where = folder()
+    if where.is_dir():
+        for path in where.iterdir():
+            with contextlib.suppress(FileNotFoundError):
+                path.unlink()
+                removed += 1
+    return removed
+
+
+def source_hash() -> str:
+    """sha256 of the package's source files and of the versions and flags that change a trace."""
+    if not _SOURCE_HASH:
+        from importlib.metadata import PackageNotFoundError, version
+
+        digest = hashlib.sha256()
+        root = Path(__file__).parent
+        for path in sorted(root.rglob("*.py")):
+            digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
+        for dist in ("jax", "jaxlib", "diffrax", "equinox", "optax"):
+            try:
+                digest.update(f"{dist}={version(dist)};".encode())
+            except PackageNotFoundError:
+                digest.update(f"{dist}=none;".encode())
+        digest.update(f"x64={jax.config.jax_enable_x64};eqx={os.environ.get('EQX_ON_ERROR')};".encode())
+        _SOURCE_HASH.append(digest.hexdigest())
+    return _SOURCE_HASH[0]
+
+
+def _key(name: str, static: dict, args) -> str:
+    devices = jax.devices()
+    spec = {
+        "name": name,
+        "static": {k: repr(v) for k, v in sorted(static.items())},
+        "inputs": [(list(np.shape(a)), str(np.asarray(a).dtype)) for a in args],
+        "devices": [len(devices), devices[0].platform],
+        "source": source_hash(),
+        "python": sys.version_info[:2],
+    }
+    return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:40]
+
+
+def _load(path: Path):
+    """The stored Exported at ``path``, or None if there is none; raises if it is damaged."""
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return None
+    exported = pickle.loads(data)
+    if not isinstance(exported, jax.export.Exported):
+        raise ValueError(f"not an exported program ({type(exported).__name__})")
+    return exported
+
+
+def _store(path: Path, exported) -> None:
+    # The vjp hook is a local function (not picklable) and unused: the stored programs are only called.
+    data = pickle.dumps(dataclasses.replace(exported, _get_vjp=None), protocol=pickle.HIGHEST_PROTOCOL)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(path) as tmp:
+            tmp.write_bytes(data)
+    except OSError as err:  # a read-only cache still runs the program, it only does not keep it
+        warnings.warn(f"cannot store the compiled program in {path.parent}: {err}", stacklevel=3)
+
+
+def _export(name: str, build: Callable[[], Callable], args):
+    specs = [jax.ShapeDtypeStruct(np.shape(a), np.asarray(a).dtype) for a in args]
+    exported = jax.export.export(jax.jit(build()))(*specs)
+    if exported.ordered_effects or exported.unordered_effects:
+        raise RuntimeError(f"program {name} has effects (host callbacks?): it cannot be cached")
+    EVENTS["traced"].append(name)
+    log.debug("program %s traced and exported", name)
+    return exported
+
+
+def run(name: str, build: Callable[[], Callable], args, **static):
+    """Call program ``name`` on the arrays ``args``; ``build()`` returns its function (of ``args``,
+    returning a dict or tuple of arrays), built only if the program is not stored yet.
+
+    ``static`` are the values ``build`` closes over (they are part of the key). Returns the outputs
+    as numpy arrays, in the function's structure.
+    """
+    args = tuple(np.asarray(a) for a in args)
+    if not enabled():
+        return jax.tree_util.tree_map(np.asarray, jax.jit(build())(*args))
+    key = f"{name}-{_key(name, static, args)}"
+    call = _CALLABLES.get(key)
+    if call is not None:
+        return jax.tree_util.tree_map(np.asarray, call(*args))
+    path = folder() / f"{key}.jaxprog"
+    exported = None
+    try:
+        exported = _load(path)
+    except Exception as err:  # damaged: trace again below and overwrite it
+        _damaged(name, path, err)
+    if exported is not None:
+        call = jax.jit(exported.call)
+        try:
+            out = call(*args)
+        except Exception as err:  # a stored module that does not lower or compile
+            _damaged(name, path, err)
+            exported = None
+        else:
+            EVENTS["loaded"].append(name)
+            log.debug("program %s loaded from %s", name, path)
+    if exported is None:
+        exported = _export(name, build, args)
+        _store(path, exported)
+        call = jax.jit(exported.call)
+        out = call(*args)
+    _CALLABLES[key] = call
+    return jax.tree_util.tree_map(np.asarray, out)
+
+
+def _damaged(name: str, path: Path, err: Exception) -> None:
+    EVENTS["damaged"].append(name)
+    warnings.warn(f"the stored program {path.name} is damaged ({type(err).__name__}: {str(err)[:120]}); "
+                  "tracing it again", stacklevel=4)  # fmt: skip
+    with contextlib.suppress(OSError):
+        path.unlink()
+
+
+# ------------------------------------------------------------------ the commands' programs
+
+
+def simulate_with_metrics(body, shoe, *, v0: float, t1: float, area: float = 2.0) -> dict:
+    """``simulate`` (defaults of the command line) and ``metrics`` of one run, as ONE stored program.
+
+    Returns numpy arrays: ``ts``, ``states``, ``grf``, ``status``, ``num_steps``, ``fine_ts``,
+    ``fine_states`` and ``metrics`` ({Metrics field: value}). On a failed solve (status != 0) it
+    raises the error ``simulate`` raises (by running it), so the messages stay those of the API.
+    """
+    from ._names import BODY_FIELDS, DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, DEFAULT_SAVE_DT, SHOE_FIELDS
+
+    settings = dict(t1=float(t1), save_dt=DEFAULT_SAVE_DT, max_steps=DEFAULT_MAX_STEPS)
+
+    def build():
+        import dataclasses
+
+        from ._metrics import _metrics_one
+        from ._params import Body, Shoe
+        from ._simulate import simulate
+
+        def program(body_values, shoe_values, v0, area, rtol, atol):
+            body = Body(**dict(zip(BODY_FIELDS, body_values, strict=True)))
+            shoe = Shoe(**dict(zip(SHOE_FIELDS, shoe_values, strict=True)))
+            run = simulate(body, shoe, v0=v0, area=area, rtol=rtol, atol=atol, throw=False, **settings)
+            found = _metrics_one(run)
+            return dict(
+                ts=run.ts, states=run.states, grf=run.grf, status=run.status, num_steps=run.num_steps,
+                fine_ts=run.fine_ts, fine_states=run.fine_states,
+                metrics={f.name: getattr(found, f.name) for f in dataclasses.fields(found)},
+            )  # fmt: skip
+
+        return program
+
+    body_values = np.array([float(getattr(body, n)) for n in BODY_FIELDS])
+    shoe_values = np.array([float(getattr(shoe, n)) for n in SHOE_FIELDS])
+    args = (body_values, shoe_values, float(v0), float(area), DEFAULT_RTOL, DEFAULT_ATOL)
+    out = run("simulate", build, args, **settings)
+    if int(out["status"]) != 0:  # the API's own error (and message), from the API's own solve
+        from ._simulate import simulate
+
+        simulate(body, shoe, v0=v0, area=area, **settings)
+        raise RuntimeError(f"the solve failed with status {int(out['status'])}")  # not reached
+    return out
+
+
+def metrics_dict(found: dict) -> dict:
+    """``Metrics.to_dict()`` of a program's {field: value}: plain numbers keyed by their SI names."""
+    from ._names import METRIC_KEYS
+
+    out = {key: float(found[name]) for name, key in METRIC_KEYS.items()}
+    out.update({flag: bool(found[flag]) for flag in ("has_impact_peak", "has_active_peak", "took_off")})
+    return out
+
+
+def as_run(out: dict, body, shoe, area: float = 2.0):
+    """A :class:`wobblejax.Run` of ``simulate_with_metrics``'s outputs (imports the solver's module)."""
+    import jax.numpy as jnp
+
+    from ._simulate import Run
+
+    fields = ("ts", "states", "grf", "status", "num_steps", "fine_ts", "fine_states")
+    return Run(body=body, shoe=shoe, area=jnp.asarray(area), **{n: jnp.asarray(out[n]) for n in fields})
