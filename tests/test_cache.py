@@ -1,9 +1,13 @@
-"""The compiled programs are stored in JAX's persistent compilation cache and loaded by the next process."""
+"""Compiled programs are kept across processes: the stored programs of ``_programs`` (no tracing in a
+second process) on top of JAX's persistent compilation cache (no compiling)."""
 
 import json
+import os
 import subprocess
 import sys
+import warnings
 
+import numpy as np
 import pytest
 
 # Run in a fresh process: compile (or load) one solve, and report what the cache did, by module name.
@@ -44,3 +48,127 @@ def test_second_process_loads_the_solve_from_the_cache(tmp_path):
     second = _probe(tmp_path)
     assert set(solve) <= set(second["hit"]), second  # the second loaded it
     assert not [name for name in second["miss"] if "_solve" in name], second
+
+
+# The command line's simulate in a fresh process: what _programs and JAX's compiler did, and whether
+# diffrax was imported (a stored program needs only jax).
+_COMMAND = r"""
+import json, logging, sys
+misses = []
+class Log(logging.Handler):
+    def emit(self, record):
+        if "CACHE MISS for" in record.getMessage() and "call" in record.getMessage(): misses.append(1)
+log = logging.getLogger("jax._src.compiler"); log.addHandler(Log()); log.setLevel(logging.DEBUG)
+from wobblejax.cli import main
+code = main(["simulate", "--t1", "0.05", "--json", "--no-progress"])
+from wobblejax import _programs
+print(json.dumps({"code": code, "events": _programs.EVENTS, "diffrax": "diffrax" in sys.modules,
+                  "compiled": len(misses)}))
+"""
+
+
+def _command(cache_dir) -> tuple[dict, dict, str]:
+    env = {**os.environ, "WOBBLEJAX_CACHE_DIR": str(cache_dir)}
+    done = subprocess.run([sys.executable, "-c", _COMMAND], capture_output=True, text=True, timeout=600, env=env)
+    assert done.returncode == 0, done.stderr[-3000:]
+    lines = done.stdout.strip().splitlines()
+    report = json.loads(lines[-1])
+    return report, json.loads("\n".join(lines[:-1])), done.stderr
+
+
+@pytest.mark.slow
+def test_second_process_runs_the_stored_program_without_tracing(tmp_path):
+    first, out1, _ = _command(tmp_path)
+    assert first["code"] == 0 and first["events"]["traced"] == ["simulate"], first
+    assert first["compiled"] >= 1, first  # the first process compiled the stored program
+    assert list((tmp_path / "programs").glob("simulate-*.jaxprog")), list(tmp_path.rglob("*"))
+    second, out2, _ = _command(tmp_path)
+    assert second["events"] == {"traced": [], "loaded": ["simulate"], "damaged": []}, second
+    assert second["compiled"] == 0, second  # its compile came from JAX's cache
+    assert not second["diffrax"], "the warm path imported diffrax"
+    assert out1 == out2 and out2["impact_peak_N"] > 0
+
+
+@pytest.mark.slow
+def test_a_damaged_entry_is_traced_again_with_a_warning(tmp_path):
+    _command(tmp_path)
+    (entry,) = (tmp_path / "programs").glob("simulate-*.jaxprog")
+    entry.write_bytes(entry.read_bytes()[: entry.stat().st_size // 2])  # a torn write
+    report, out, stderr = _command(tmp_path)
+    assert report["events"]["damaged"] == ["simulate"] and report["events"]["traced"] == ["simulate"], report
+    assert "damaged" in stderr and out["impact_peak_N"] > 0
+    report, _, _ = _command(tmp_path)  # and stored again, whole
+    assert report["events"]["loaded"] == ["simulate"], report
+
+
+# In this process, on a tiny program: keys, staleness and damage (no solve: fast).
+
+
+@pytest.fixture
+def programs(tmp_path, monkeypatch):
+    from wobblejax import _config, _programs
+
+    monkeypatch.setattr(_config, "_ENABLED", [tmp_path])
+    monkeypatch.setattr(_programs, "_CALLABLES", {})
+    monkeypatch.setattr(_programs, "EVENTS", {"traced": [], "loaded": [], "damaged": []})
+    return _programs
+
+
+def _double():
+    return lambda x: {"y": 2.0 * x}
+
+
+def test_a_stored_program_is_loaded_and_gives_the_same_result(programs):
+    x = np.arange(3.0)
+    assert np.array_equal(programs.run("double", _double, (x,))["y"], 2 * x)
+    programs._CALLABLES.clear()  # as a new process
+    assert np.array_equal(programs.run("double", _double, (x + 1,))["y"], 2 * (x + 1))
+    assert programs.EVENTS == {"traced": ["double"], "loaded": ["double"], "damaged": []}
+    programs.run("double", _double, (np.arange(4.0),))  # another shape: another program
+    assert programs.EVENTS["traced"] == ["double", "double"]
+
+
+def test_a_stale_entry_is_never_used(programs, monkeypatch):
+    """An edited source file (or another version of jax, diffrax ...) changes every key."""
+    x = np.arange(3.0)
+    programs.run("double", _double, (x,))
+    programs._CALLABLES.clear()
+    monkeypatch.setattr(programs, "_SOURCE_HASH", ["a different source"])
+    triple = lambda: lambda x: {"y": 3.0 * x}  # noqa: E731  (the edited program)
+    assert np.array_equal(programs.run("double", triple, (x,))["y"], 3 * x)
+    assert programs.EVENTS["loaded"] == [] and programs.EVENTS["traced"] == ["double", "double"]
+    # ... and the static arguments are part of the key too
+    programs._CALLABLES.clear()
+    programs.run("double", triple, (x,), factor=3)
+    assert programs.EVENTS["traced"] == ["double"] * 3
+
+
+def test_the_source_hash_covers_every_source_file(programs):
+    from pathlib import Path
+
+    import wobblejax
+
+    files = sorted(Path(wobblejax.__file__).parent.rglob("*.py"))
+    assert Path(programs.__file__) in files and len(files) > 20
+    assert len(programs.source_hash()) == 64
+
+
+def test_a_damaged_entry_warns_and_is_replaced(programs, tmp_path):
+    x = np.arange(3.0)
+    programs.run("double", _double, (x,))
+    (entry,) = (tmp_path / "programs").glob("double-*.jaxprog")
+    entry.write_bytes(b"not a program")
+    programs._CALLABLES.clear()
+    with pytest.warns(UserWarning, match="damaged"):
+        assert np.array_equal(programs.run("double", _double, (x,))["y"], 2 * x)
+    assert programs.EVENTS["damaged"] == ["double"]
+    programs._CALLABLES.clear()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        programs.run("double", _double, (x,))  # stored again, whole
+    assert programs.EVENTS["loaded"] == ["double"]
+
+
+def test_clear_removes_the_stored_programs(programs, tmp_path):
+    programs.run("double", _double, (np.arange(3.0),))
+    assert programs.clear() == 1 and not list((tmp_path / "programs").iterdir())

@@ -244,3 +244,32 @@ def as_run(out: dict, body, shoe, area: float = 2.0):
 
     fields = ("ts", "states", "grf", "status", "num_steps", "fine_ts", "fine_states")
     return Run(body=body, shoe=shoe, area=jnp.asarray(area), **{n: jnp.asarray(out[n]) for n in fields})
+
+
+def jacobian_forward(body, shoe, v0, area, rtol, atol, names, t1, save_dt, max_steps):
+    """``_sensitivity._jacobian_forward`` of concrete scalar inputs as a stored program: the same
+    ``(values, d_body, d_shoe, d_v0, status)``, with ``d_body``, ``d_shoe`` a Body and a Shoe."""
+    from ._names import BODY_FIELDS, SHOE_FIELDS
+    from ._params import Body, Shoe
+
+    settings = dict(names=tuple(names), t1=float(t1), save_dt=float(save_dt), max_steps=int(max_steps))
+
+    def build():
+        from ._sensitivity import _jacobian_forward
+
+        def program(body_values, shoe_values, v0, area, rtol, atol):
+            body = Body(**dict(zip(BODY_FIELDS, body_values, strict=True)))
+            shoe = Shoe(**dict(zip(SHOE_FIELDS, shoe_values, strict=True)))
+            values, d_body, d_shoe, d_v0, status = _jacobian_forward(body, shoe, v0, area, rtol, atol, *settings.values())
+            d_body = {n: getattr(d_body, n) for n in BODY_FIELDS}
+            return values, d_body, {n: getattr(d_shoe, n) for n in SHOE_FIELDS}, d_v0, status
+
+        return program
+
+    body_values = np.array([float(getattr(body, n)) for n in BODY_FIELDS])
+    shoe_values = np.array([float(getattr(shoe, n)) for n in SHOE_FIELDS])
+    args = (body_values, shoe_values) + tuple(np.asarray(x, np.float64) for x in (v0, area, rtol, atol))
+    values, d_body, d_shoe, d_v0, status = run("jacobian_forward", build, args, **settings)
+    unchecked = lambda cls, d: jax.tree_util.tree_unflatten(  # noqa: E731  (derivatives, not parameters: no range check)
+        jax.tree_util.tree_structure(cls.hard() if cls is Shoe else cls()), [d[n] for n in cls.FIELDS])
+    return values, unchecked(Body, d_body), unchecked(Shoe, d_shoe), d_v0, status

@@ -240,7 +240,9 @@ def sensitivity(
     derivatives.
     """
     names = _check_metrics(metrics)
-    *out, status = _jacobian_forward(body, shoe, *_arrays(v0, area, rtol, atol), names, t1, save_dt, max_steps)
+    from ._programs import jacobian_forward  # _jacobian_forward as a stored program (traced once across processes)
+
+    *out, status = jacobian_forward(body, shoe, *_arrays(v0, area, rtol, atol), names, t1, save_dt, max_steps)
     values, d_body, d_shoe, d_v0 = raise_on_failure(out, status, _solve_messages(max_steps))
     columns = {n: np.asarray(getattr(d_body, n)) for n in Body.FIELDS}
     columns.update({n: np.asarray(getattr(d_shoe, n)) for n in Shoe.FIELDS})
