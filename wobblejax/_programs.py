@@ -88,12 +88,20 @@ def source_hash() -> str:
     return _SOURCE_HASH[0]
 
 
+def _spec(a) -> jax.ShapeDtypeStruct:
+    """Shape, dtype and (for an array spread over several devices) sharding of an input."""
+    sharding = getattr(a, "sharding", None)
+    spread = sharding is not None and len(sharding.device_set) > 1
+    return jax.ShapeDtypeStruct(np.shape(a), a.dtype, sharding=sharding if spread else None)
+
+
 def _key(name: str, static: dict, args) -> str:
     devices = jax.devices()
+    leaves, tree = jax.tree_util.tree_flatten(jax.tree_util.tree_map(_spec, args))
     spec = {
         "name": name,
         "static": {k: repr(v) for k, v in sorted(static.items())},
-        "inputs": [(list(np.shape(a)), str(np.asarray(a).dtype)) for a in args],
+        "inputs": [str(tree)] + [(list(s.shape), str(s.dtype), str(s.sharding)) for s in leaves],
         "devices": [len(devices), devices[0].platform],
         "source": source_hash(),
         "python": sys.version_info[:2],
@@ -125,7 +133,7 @@ def _store(path: Path, exported) -> None:
 
 
 def _export(name: str, build: Callable[[], Callable], args):
-    specs = [jax.ShapeDtypeStruct(np.shape(a), np.asarray(a).dtype) for a in args]
+    specs = jax.tree_util.tree_map(_spec, args)
     exported = jax.export.export(jax.jit(build()))(*specs)
     if exported.ordered_effects or exported.unordered_effects:
         raise RuntimeError(f"program {name} has effects (host callbacks?): it cannot be cached")
@@ -135,14 +143,16 @@ def _export(name: str, build: Callable[[], Callable], args):
 
 
 def run(name: str, build: Callable[[], Callable], args, **static):
-    """Call program ``name`` on the arrays ``args``; ``build()`` returns its function (of ``args``,
+    """Call program ``name`` on ``args`` (arrays, or dicts and tuples of them: numbers and numpy
+    arrays, or jax arrays placed on the devices); ``build()`` returns its function (of ``args``,
     returning a dict or tuple of arrays), built only if the program is not stored yet.
 
     ``static`` are the values ``build`` closes over (they are part of the key). Returns the outputs
-    as numpy arrays, in the function's structure.
+    as numpy arrays, in the function's structure. Without a store (``WOBBLEJAX_PROGRAM_CACHE=0``, or
+    several processes under ``jax.distributed``) it is a plain ``jit`` of ``build()``.
     """
-    args = tuple(np.asarray(a) for a in args)
-    if not enabled():
+    args = jax.tree_util.tree_map(lambda a: a if isinstance(a, jax.Array) else np.asarray(a), tuple(args))
+    if not enabled() or jax.process_count() > 1:
         return jax.tree_util.tree_map(np.asarray, jax.jit(build())(*args))
     key = f"{name}-{_key(name, static, args)}"
     call = _CALLABLES.get(key)
@@ -273,3 +283,17 @@ def jacobian_forward(body, shoe, v0, area, rtol, atol, names, t1, save_dt, max_s
     unchecked = lambda cls, d: jax.tree_util.tree_unflatten(  # noqa: E731  (derivatives, not parameters: no range check)
         jax.tree_util.tree_structure(cls.hard() if cls is Shoe else cls()), [d[n] for n in cls.FIELDS])
     return values, unchecked(Body, d_body), unchecked(Shoe, d_shoe), d_v0, status
+
+
+def batch(mesh, t1: float, rows: int, members: dict, area, rtol, atol, max_steps):
+    """``_batch.compiled(mesh, t1, rows)(members, area, rtol, atol, max_steps)`` as a stored program
+    (``members`` sharded over the mesh's devices, as ``_sweep._compute_chunk`` places them)."""
+
+    def build():
+        from ._batch import compiled
+
+        return compiled(mesh, t1, rows)
+
+    devices = [int(d.id) for d in mesh.devices.flat]
+    return run("batch", build, (members, area, rtol, atol, max_steps), t1=float(t1), rows=int(rows),
+               mesh=(mesh.axis_names, mesh.devices.shape, devices))  # fmt: skip

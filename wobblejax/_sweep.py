@@ -131,7 +131,9 @@ def _compute_chunk(members: dict[str, np.ndarray], settings: dict, mesh, rows: i
     }
     scalars = [jnp.asarray(settings[k], jnp.float64) for k in ("area", "rtol", "atol")]
     if settings["save_dt"] is None:
-        tree = _batch.compiled(mesh, settings["t1"], rows)(global_in, *scalars, jnp.int32(settings["max_steps"]))
+        from ._programs import batch  # _batch.compiled(...)(...) as a stored program (traced once across processes)
+
+        tree = batch(mesh, settings["t1"], rows, global_in, *scalars, jnp.int32(settings["max_steps"]))
     else:
         m, status, steps = _chunk(global_in, *scalars, t1=settings["t1"], save_dt=settings["save_dt"],
                                   max_steps=settings["max_steps"])  # fmt: skip
