@@ -698,6 +698,8 @@ def fit(
     # costs only its own iterations). A start that is still `abandon` times worse than the best so
     # far after `screen` steps is dropped, and one that comes within `merge` standard deviations
     # (Fisher metric) of the best optimum so far is stopped there: it is heading for the same minimum.
+    from ._programs import run_start  # _run_start as a stored program (traced once across processes)
+
     rows = []
     best_cost = math.inf
     p = len(names)
@@ -705,7 +707,7 @@ def fit(
     for u0 in u0s:
         radius = merge if math.isfinite(best_cost) else 0.0
         tols = jnp.asarray([ftol, xtol, gtol, abandon * best_cost, screen, radius], jnp.float64)
-        out = [np.asarray(x) for x in _run_start(u0, fixed_values, data, tols, ref_u, ref_info, residuals, cfg)]
+        out = [np.asarray(x) for x in run_start(u0, fixed_values, data, tols, ref_u, ref_info, residuals, cfg)]
         rows.append(out)
         if np.isfinite(out[3]) and int(out[6]) in _CONVERGED_CODES and float(out[3]) < best_cost:
             best_cost = float(out[3])

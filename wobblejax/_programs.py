@@ -297,3 +297,29 @@ def batch(mesh, t1: float, rows: int, members: dict, area, rtol, atol, max_steps
     devices = [int(d.id) for d in mesh.devices.flat]
     return run("batch", build, (members, area, rtol, atol, max_steps), t1=float(t1), rows=int(rows),
                mesh=(mesh.axis_names, mesh.devices.shape, devices))  # fmt: skip
+
+
+def run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg):
+    """``_fit._run_start`` (one start of a fit: the whole optimisation loop) as a stored program,
+    one per residual function, settings and data shapes, called once per start.
+
+    Only for residual functions of this package (their source is in the key) and the named methods;
+    another (a user's function, an optax object) runs ``_run_start`` itself.
+    """
+    from ._fit import _run_start
+
+    module, qualname = getattr(residuals, "__module__", ""), getattr(residuals, "__qualname__", "")
+    ours = module.startswith("wobblejax.") and "<" not in qualname and isinstance(cfg.method, str)
+    if not ours or any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(data)):
+        return _run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg)
+    leaves, tree = jax.tree_util.tree_flatten(data)
+
+    def build():
+        def program(u0, fixed, leaves, tols, ref_u, ref_info):
+            data = jax.tree_util.tree_unflatten(tree, leaves)
+            return tuple(_run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg))
+
+        return program
+
+    args = (u0, fixed, tuple(leaves), tols, ref_u, ref_info)
+    return run("fit_start", build, args, residuals=f"{module}.{qualname}", cfg=cfg, data=str(tree))
