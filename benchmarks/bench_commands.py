@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import os
 import platform
+import resource
 import shutil
 import subprocess
 import sys
@@ -42,13 +44,38 @@ def _wobblejax() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-c", "import sys; from wobblejax.cli import main; sys.exit(main())"]  # fmt: skip
 
 
-def time_command(args: list[str], cwd: Path, env: dict, expect_rc: int) -> float:
-    start = time.perf_counter()
+def _cpu_children() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def time_command(args: list[str], cwd: Path, env: dict, expect_rc: int) -> tuple[float, float]:
+    """Wall time and CPU time (user + system, all threads) of one fresh ``wobblejax`` process (s).
+    On a shared machine the CPU time is the steadier figure: the wall time also counts the waits
+    for a core that other work holds."""
+    cpu, start = _cpu_children(), time.perf_counter()
     done = subprocess.run(_wobblejax() + args, cwd=cwd, env=env, capture_output=True, text=True)
     wall = time.perf_counter() - start
     if done.returncode != expect_rc:
         raise SystemExit(f"wobblejax {' '.join(args)} exited {done.returncode}:\n{done.stderr[-2000:]}")
-    return wall
+    return wall, _cpu_children() - cpu
+
+
+# One stored program (simulate + metrics) in a fresh process: what each step took (_programs.TIMINGS).
+_PROBE = r"""
+import json, sys
+from wobblejax.cli import main
+assert main(["simulate", "--json", "--no-progress"]) == 0
+from wobblejax import _programs
+print(json.dumps({"timings": _programs.TIMINGS["simulate"], "events": _programs.EVENTS}))
+"""
+
+
+def probe_program(cwd: Path, env: dict) -> dict:
+    done = subprocess.run([sys.executable, "-c", _PROBE], cwd=cwd, env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(f"the program probe failed:\n{done.stderr[-2000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 def _git() -> str:
@@ -77,13 +104,16 @@ def main(argv: list[str] | None = None) -> int:
         for label, args, goal in COMMANDS:
             times = [time_command(args, work, env, EXPECTED_RC.get(label, 0)) for _ in range(2)]
             rows.append((label, times, goal))
-            print(f"{label:40s} {times[0]:6.2f} s  {times[1]:6.2f} s", flush=True)
+            print(f"{label:40s} " + "  ".join(f"{w:6.2f} s ({c:5.2f} s CPU)" for w, c in times), flush=True)
         cache_mb = sum(f.stat().st_size for f in cache.rglob("*") if f.is_file()) / 1e6
         entries = sum(1 for f in cache.rglob("*") if f.is_file())
+        programs = sum(1 for _ in cache.glob("programs/*.jaxprog"))
+        probe_env = {**env, "WOBBLEJAX_CACHE_DIR": str(work / "probe-cache")}
+        probes = [probe_program(work, probe_env) for _ in range(2)]
     finally:
         shutil.rmtree(work, ignore_errors=True)
     load_end = os.getloadavg()
-    met = [t[1] < g for _, t, g in rows if g is not None]
+    met = [t[1][0] < g for _, t, g in rows if g is not None]
     lines = [
         "# Command wall times, cold and warm compilation cache (issue 14)",
         "",
@@ -94,15 +124,35 @@ def main(argv: list[str] | None = None) -> int:
         f"{', '.join(f'{x:.1f}' for x in load_start)} at the start, {', '.join(f'{x:.1f}' for x in load_end)} at the end",
         f"- jax {jax.__version__}, Python {platform.python_version()}; git {_git()}",
         "- each command is a fresh `wobblejax` process (start-up and imports included); the first run finds an "
-        f"empty compilation cache, the second the one the first wrote ({entries} files, {cache_mb:.0f} MB after all)",
+        f"empty cache, the second the one the first wrote ({entries} files, {programs} of them stored programs, "
+        f"{cache_mb:.0f} MB after all)",
+        "- wall time, and in brackets the process's CPU time (user + system, all threads): on a shared machine "
+        "the steadier figure, as the wall time also counts waits for a core; the goals are wall times",
         "",
         "| command | first run (cold cache) | second run (warm cache) | goal, second run | |",
         "|---|---:|---:|---:|---|",
     ]
-    for label, (first, second), goal in rows:
+    for label, ((first, first_cpu), (second, second_cpu)), goal in rows:
         verdict = "" if goal is None else ("met" if second < goal else "**not met**")
-        lines.append(f"| {label} | {first:.2f} s | {second:.2f} s | {'' if goal is None else f'< {goal:g} s'} | {verdict} |")
+        lines.append(f"| {label} | {first:.2f} s ({first_cpu:.2f}) | {second:.2f} s ({second_cpu:.2f}) | "
+                     f"{'' if goal is None else f'< {goal:g} s'} | {verdict} |")  # fmt: skip
     lines += ["", f"{sum(met)} of {len(met)} goals met on the second run."]
+    cold, warm = (p["timings"] for p in probes)
+    warm_export = f"{warm['export']:.2f} s" if "export" in warm else "not done"
+    lines += [
+        "",
+        "The stored program of `simulate` (simulate + metrics in one program, `wobblejax/_programs.py`), "
+        "in a fresh process with an empty cache, then with the cache that process wrote:",
+        "",
+        "| step | first process | second process |",
+        "|---|---:|---:|",
+        f"| trace and lower the Python program (export) | {cold.get('export', 0):.2f} s | {warm_export} |",
+        f"| read the stored program | {cold['read']:.3f} s | {warm['read']:.3f} s |",
+        f"| lower it, compile it (first) or load the compile from JAX's cache (second), run it | "
+        f"{cold['first_call']:.2f} s | {warm['first_call']:.2f} s |",
+        "",
+        f"Events: first process {probes[0]['events']}, second {probes[1]['events']}.",
+    ]
     text = "\n".join(lines) + "\n"
     out = Path(opts.out)
     tmp = out.with_name(f".{out.name}.tmp")

@@ -26,6 +26,7 @@ import logging
 import os
 import pickle
 import sys
+import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -40,6 +41,10 @@ log = logging.getLogger(__name__)
 #: What this process did, per program name (for tests and benchmarks): ``traced`` (exported now,
 #: a first run or a new key), ``loaded`` (from disk), ``damaged`` (an entry that had to be redone).
 EVENTS: dict[str, list[str]] = {"traced": [], "loaded": [], "damaged": []}
+#: Seconds per step, per program name, in this process: ``read`` (the stored entry), ``export``
+#: (trace and lower the Python program), ``first_call`` (lower the stored module, compile it or load
+#: the compile from JAX's cache, and run it once).
+TIMINGS: dict[str, dict[str, float]] = {}
 
 _CALLABLES: dict[str, Callable] = {}  # key -> the jitted call of its exported program (this process)
 _SOURCE_HASH: list[str] = []
@@ -159,26 +164,35 @@ def run(name: str, build: Callable[[], Callable], args, **static):
     if call is not None:
         return jax.tree_util.tree_map(np.asarray, call(*args))
     path = folder() / f"{key}.jaxprog"
+    times = TIMINGS.setdefault(name, {})
+    clock = time.perf_counter()
     exported = None
     try:
         exported = _load(path)
     except Exception as err:  # damaged: trace again below and overwrite it
         _damaged(name, path, err)
+    times["read"] = time.perf_counter() - clock
     if exported is not None:
         call = jax.jit(exported.call)
+        clock = time.perf_counter()
         try:
-            out = call(*args)
+            out = jax.block_until_ready(call(*args))
         except Exception as err:  # a stored module that does not lower or compile
             _damaged(name, path, err)
             exported = None
         else:
+            times["first_call"] = time.perf_counter() - clock
             EVENTS["loaded"].append(name)
             log.debug("program %s loaded from %s", name, path)
     if exported is None:
+        clock = time.perf_counter()
         exported = _export(name, build, args)
         _store(path, exported)
+        times["export"] = time.perf_counter() - clock
         call = jax.jit(exported.call)
-        out = call(*args)
+        clock = time.perf_counter()
+        out = jax.block_until_ready(call(*args))
+        times["first_call"] = time.perf_counter() - clock
     _CALLABLES[key] = call
     return jax.tree_util.tree_map(np.asarray, out)
 
