@@ -41,13 +41,13 @@ def _probe(cache_dir) -> dict:
 @pytest.mark.slow
 def test_second_process_loads_the_solve_from_the_cache(tmp_path):
     first = _probe(tmp_path)
-    solve = [name for name in first["miss"] if "_solve" in name]
+    solve = [name for name in first["miss"] if "solve" in name]  # jit__solve, or the stored jit_wobblejax_solve
     assert solve, first  # the first process compiled the solve ...
     assert not first["refused"], f"programs JAX refused to cache (host callbacks): {first['refused']}"
     assert any(tmp_path.iterdir())  # ... and wrote it
     second = _probe(tmp_path)
     assert set(solve) <= set(second["hit"]), second  # the second loaded it
-    assert not [name for name in second["miss"] if "_solve" in name], second
+    assert not [name for name in second["miss"] if "solve" in name], second
 
 
 # The command line's simulate in a fresh process: what _programs and JAX's compiler did, and whether
@@ -57,7 +57,7 @@ import json, logging, sys
 misses = []
 class Log(logging.Handler):
     def emit(self, record):
-        if "CACHE MISS for" in record.getMessage() and "call" in record.getMessage(): misses.append(1)
+        if "CACHE MISS for" in record.getMessage() and "wobblejax_" in record.getMessage(): misses.append(1)
 log = logging.getLogger("jax._src.compiler"); log.addHandler(Log()); log.setLevel(logging.DEBUG)
 from wobblejax.cli import main
 code = main(["simulate", "--t1", "0.05", "--json", "--no-progress"])

@@ -173,7 +173,7 @@ def run(name: str, build: Callable[[], Callable], args, **static):
         _damaged(name, path, err)
     times["read"] = time.perf_counter() - clock
     if exported is not None:
-        call = jax.jit(exported.call)
+        call = _jitted(name, exported)
         clock = time.perf_counter()
         try:
             out = jax.block_until_ready(call(*args))
@@ -189,12 +189,22 @@ def run(name: str, build: Callable[[], Callable], args, **static):
         exported = _export(name, build, args)
         _store(path, exported)
         times["export"] = time.perf_counter() - clock
-        call = jax.jit(exported.call)
+        call = _jitted(name, exported)
         clock = time.perf_counter()
         out = jax.block_until_ready(call(*args))
         times["first_call"] = time.perf_counter() - clock
     _CALLABLES[key] = call
     return jax.tree_util.tree_map(np.asarray, out)
+
+
+def _jitted(name: str, exported):
+    """``jit`` of the stored program's call, named ``wobblejax_<name>`` (JAX's logs and cache names)."""
+
+    def call(*args):
+        return exported.call(*args)
+
+    call.__name__ = call.__qualname__ = f"wobblejax_{name}"
+    return jax.jit(call)
 
 
 def _damaged(name: str, path: Path, err: Exception) -> None:
@@ -337,3 +347,36 @@ def run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg):
 
     args = (u0, fixed, tuple(leaves), tols, ref_u, ref_info)
     return run("fit_start", build, args, residuals=f"{module}.{qualname}", cfg=cfg, data=str(tree))
+
+
+def solve(body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int, adjoint, n_fine: int = 0):
+    """``_simulate._solve`` of concrete inputs with the default adjoint as a stored program (the
+    same Run); under the caller's jit/grad/vmap, or with another adjoint, ``_solve`` itself."""
+    import diffrax
+    import jax.numpy as jnp
+
+    from ._names import BODY_FIELDS, SHOE_FIELDS
+    from ._params import Body, Shoe
+    from ._simulate import Run, _solve
+
+    inputs = (body, shoe, y0, area, t1, rtol, atol)
+    traced = any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(inputs))
+    if traced or type(adjoint) is not diffrax.RecursiveCheckpointAdjoint or adjoint.checkpoints is not None:
+        return _solve(*inputs, n_save=n_save, max_steps=max_steps, adjoint=adjoint, n_fine=n_fine)
+    settings = dict(n_save=int(n_save), max_steps=int(max_steps), n_fine=int(n_fine))
+    fields = ("ts", "states", "grf", "status", "num_steps", "fine_ts", "fine_states")
+
+    def build():
+        def program(body_values, shoe_values, y0, area, t1, rtol, atol):
+            body = Body(**dict(zip(BODY_FIELDS, body_values, strict=True)))
+            shoe = Shoe(**dict(zip(SHOE_FIELDS, shoe_values, strict=True)))
+            run = _solve(body, shoe, y0, area, t1, rtol, atol, adjoint=adjoint, **settings)
+            return {n: getattr(run, n) for n in fields}
+
+        return program
+
+    body_values = np.stack([np.asarray(getattr(body, n)) for n in BODY_FIELDS])
+    shoe_values = np.stack([np.asarray(getattr(shoe, n)) for n in SHOE_FIELDS])
+    out = run("solve", build, (body_values, shoe_values, y0, area, t1, rtol, atol), **settings)
+    arrays = {n: None if out[n] is None else jnp.asarray(out[n]) for n in fields}
+    return Run(body=body, shoe=shoe, area=jnp.asarray(area), **arrays)

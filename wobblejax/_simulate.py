@@ -247,7 +247,9 @@ def simulate(
             raise ValueError(f"y0 must have shape (8,), got {y0.shape}")
         _check_scalar("y0", y0, "")
     dtype = jnp.float64
-    run = _solve(
+    from ._programs import solve  # _solve as a stored program where the inputs are concrete
+
+    run = solve(
         body,
         shoe,
         y0,
