@@ -1,0 +1,382 @@
+"""Whole programs traced once and kept on disk, so that a later process skips tracing and lowering.
+
+JAX's persistent compilation cache (``_config``) saves the XLA compile of a program, but every new
+process still traces the Python code and lowers it to StableHLO before it can look the compile up:
+seconds per command. Here a top-level program (a function of flat arrays returning a dict or tuple
+of arrays) is traced once, exported (``jax.export``) and stored; a later process loads it (~1 ms),
+lowers the stored module (no tracing, no diffrax import) and finds its compile in JAX's cache.
+
+An entry's key holds the program's name and static arguments, the shapes and dtypes of its inputs,
+the device count and platform, the versions of jax, jaxlib, diffrax, equinox and optax, the flags
+that change tracing (x64, ``EQX_ON_ERROR``) and a hash of every source file of the package: an edit,
+an upgrade or another machine's setup makes a new key, so a stale entry is never used. A damaged
+entry (it cannot be read, or its module cannot be lowered) is traced again, with a warning. Entries
+are written beside their final name and moved into place (``os.replace``), so concurrent writers are
+safe. The entries live in ``programs/`` inside the compilation cache folder: ``clear()`` (or
+removing that folder) empties it; ``WOBBLEJAX_PROGRAM_CACHE=0`` turns it off.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import hashlib
+import json
+import logging
+import os
+import pickle
+import sys
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from ._atomic import atomic_path
+
+log = logging.getLogger(__name__)
+
+#: What this process did, per program name (for tests and benchmarks): ``traced`` (exported now,
+#: a first run or a new key), ``loaded`` (from disk), ``damaged`` (an entry that had to be redone).
+EVENTS: dict[str, list[str]] = {"traced": [], "loaded": [], "damaged": []}
+#: Seconds per step, per program name, in this process: ``read`` (the stored entry), ``export``
+#: (trace and lower the Python program), ``first_call`` (lower the stored module, compile it or load
+#: the compile from JAX's cache, and run it once).
+TIMINGS: dict[str, dict[str, float]] = {}
+
+_CALLABLES: dict[str, Callable] = {}  # key -> the jitted call of its exported program (this process)
+_SOURCE_HASH: list[str] = []
+
+
+def enabled() -> bool:
+    return os.environ.get("WOBBLEJAX_PROGRAM_CACHE", "1") not in ("0", "false", "no", "")
+
+
+def folder() -> Path:
+    """Where the programs are kept: ``programs/`` in the compilation cache folder of ``_config``."""
+    from ._config import cache_dir
+
+    return cache_dir() / "programs"
+
+
+def clear() -> int:
+    """Remove every stored program (and forget this process's); returns how many files were removed."""
+    _CALLABLES.clear()
+    removed = 0
+    where = folder()
+    if where.is_dir():
+        for path in where.iterdir():
+            with contextlib.suppress(FileNotFoundError):
+                path.unlink()
+                removed += 1
+    return removed
+
+
+def source_hash() -> str:
+    """sha256 of the package's source files and of the versions and flags that change a trace."""
+    if not _SOURCE_HASH:
+        from importlib.metadata import PackageNotFoundError, version
+
+        digest = hashlib.sha256()
+        root = Path(__file__).parent
+        for path in sorted(root.rglob("*.py")):
+            digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
+        for dist in ("jax", "jaxlib", "diffrax", "equinox", "optax"):
+            try:
+                digest.update(f"{dist}={version(dist)};".encode())
+            except PackageNotFoundError:
+                digest.update(f"{dist}=none;".encode())
+        digest.update(f"x64={jax.config.jax_enable_x64};eqx={os.environ.get('EQX_ON_ERROR')};".encode())
+        _SOURCE_HASH.append(digest.hexdigest())
+    return _SOURCE_HASH[0]
+
+
+def _spec(a) -> jax.ShapeDtypeStruct:
+    """Shape, dtype and (for an array spread over several devices) sharding of an input."""
+    sharding = getattr(a, "sharding", None)
+    spread = sharding is not None and len(sharding.device_set) > 1
+    return jax.ShapeDtypeStruct(np.shape(a), a.dtype, sharding=sharding if spread else None)
+
+
+def _key(name: str, static: dict, args) -> str:
+    devices = jax.devices()
+    leaves, tree = jax.tree_util.tree_flatten(jax.tree_util.tree_map(_spec, args))
+    spec = {
+        "name": name,
+        "static": {k: repr(v) for k, v in sorted(static.items())},
+        "inputs": [str(tree)] + [(list(s.shape), str(s.dtype), str(s.sharding)) for s in leaves],
+        "devices": [len(devices), devices[0].platform],
+        "source": source_hash(),
+        "python": sys.version_info[:2],
+    }
+    return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:40]
+
+
+def _load(path: Path):
+    """The stored Exported at ``path``, or None if there is none; raises if it is damaged."""
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return None
+    exported = pickle.loads(data)
+    if not isinstance(exported, jax.export.Exported):
+        raise ValueError(f"not an exported program ({type(exported).__name__})")
+    return exported
+
+
+def _store(path: Path, exported) -> None:
+    # The vjp hook is a local function (not picklable) and unused: the stored programs are only called.
+    data = pickle.dumps(dataclasses.replace(exported, _get_vjp=None), protocol=pickle.HIGHEST_PROTOCOL)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(path) as tmp:
+            tmp.write_bytes(data)
+    except OSError as err:  # a read-only cache still runs the program, it only does not keep it
+        warnings.warn(f"cannot store the compiled program in {path.parent}: {err}", stacklevel=3)
+
+
+def _export(name: str, build: Callable[[], Callable], args):
+    specs = jax.tree_util.tree_map(_spec, args)
+    exported = jax.export.export(jax.jit(build()))(*specs)
+    if exported.ordered_effects or exported.unordered_effects:
+        raise RuntimeError(f"program {name} has effects (host callbacks?): it cannot be cached")
+    EVENTS["traced"].append(name)
+    log.debug("program %s traced and exported", name)
+    return exported
+
+
+def run(name: str, build: Callable[[], Callable], args, **static):
+    """Call program ``name`` on ``args`` (arrays, or dicts and tuples of them: numbers and numpy
+    arrays, or jax arrays placed on the devices); ``build()`` returns its function (of ``args``,
+    returning a dict or tuple of arrays), built only if the program is not stored yet.
+
+    ``static`` are the values ``build`` closes over (they are part of the key). Returns the outputs
+    as numpy arrays, in the function's structure. Without a store (``WOBBLEJAX_PROGRAM_CACHE=0``, or
+    several processes under ``jax.distributed``) it is a plain ``jit`` of ``build()``.
+    """
+    args = jax.tree_util.tree_map(lambda a: a if isinstance(a, jax.Array) else np.asarray(a), tuple(args))
+    if not enabled() or jax.process_count() > 1:
+        return jax.tree_util.tree_map(np.asarray, jax.jit(build())(*args))
+    key = f"{name}-{_key(name, static, args)}"
+    call = _CALLABLES.get(key)
+    if call is not None:
+        return jax.tree_util.tree_map(np.asarray, call(*args))
+    path = folder() / f"{key}.jaxprog"
+    times = TIMINGS.setdefault(name, {})
+    clock = time.perf_counter()
+    exported = None
+    try:
+        exported = _load(path)
+    except Exception as err:  # damaged: trace again below and overwrite it
+        _damaged(name, path, err)
+    times["read"] = time.perf_counter() - clock
+    if exported is not None:
+        call = _jitted(name, exported)
+        clock = time.perf_counter()
+        try:
+            out = jax.block_until_ready(call(*args))
+        except Exception as err:  # a stored module that does not lower or compile
+            _damaged(name, path, err)
+            exported = None
+        else:
+            times["first_call"] = time.perf_counter() - clock
+            EVENTS["loaded"].append(name)
+            log.debug("program %s loaded from %s", name, path)
+    if exported is None:
+        clock = time.perf_counter()
+        exported = _export(name, build, args)
+        _store(path, exported)
+        times["export"] = time.perf_counter() - clock
+        call = _jitted(name, exported)
+        clock = time.perf_counter()
+        out = jax.block_until_ready(call(*args))
+        times["first_call"] = time.perf_counter() - clock
+    _CALLABLES[key] = call
+    return jax.tree_util.tree_map(np.asarray, out)
+
+
+def _jitted(name: str, exported):
+    """``jit`` of the stored program's call, named ``wobblejax_<name>`` (JAX's logs and cache names)."""
+
+    def call(*args):
+        return exported.call(*args)
+
+    call.__name__ = call.__qualname__ = f"wobblejax_{name}"
+    return jax.jit(call)
+
+
+def _damaged(name: str, path: Path, err: Exception) -> None:
+    EVENTS["damaged"].append(name)
+    warnings.warn(f"the stored program {path.name} is damaged ({type(err).__name__}: {str(err)[:120]}); "
+                  "tracing it again", stacklevel=4)  # fmt: skip
+    with contextlib.suppress(OSError):
+        path.unlink()
+
+
+# ------------------------------------------------------------------ the commands' programs
+
+
+def simulate_with_metrics(body, shoe, *, v0: float, t1: float, area: float = 2.0) -> dict:
+    """``simulate`` (defaults of the command line) and ``metrics`` of one run, as ONE stored program.
+
+    Returns numpy arrays: ``ts``, ``states``, ``grf``, ``status``, ``num_steps``, ``fine_ts``,
+    ``fine_states`` and ``metrics`` ({Metrics field: value}). On a failed solve (status != 0) it
+    raises the error ``simulate`` raises (by running it), so the messages stay those of the API.
+    """
+    from ._names import BODY_FIELDS, DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, DEFAULT_SAVE_DT, SHOE_FIELDS
+
+    settings = dict(t1=float(t1), save_dt=DEFAULT_SAVE_DT, max_steps=DEFAULT_MAX_STEPS)
+
+    def build():
+        import dataclasses
+
+        from ._metrics import _metrics_one
+        from ._params import Body, Shoe
+        from ._simulate import simulate
+
+        def program(body_values, shoe_values, v0, area, rtol, atol):
+            body = Body(**dict(zip(BODY_FIELDS, body_values, strict=True)))
+            shoe = Shoe(**dict(zip(SHOE_FIELDS, shoe_values, strict=True)))
+            run = simulate(body, shoe, v0=v0, area=area, rtol=rtol, atol=atol, throw=False, **settings)
+            found = _metrics_one(run)
+            return dict(
+                ts=run.ts, states=run.states, grf=run.grf, status=run.status, num_steps=run.num_steps,
+                fine_ts=run.fine_ts, fine_states=run.fine_states,
+                metrics={f.name: getattr(found, f.name) for f in dataclasses.fields(found)},
+            )  # fmt: skip
+
+        return program
+
+    body_values = np.array([float(getattr(body, n)) for n in BODY_FIELDS])
+    shoe_values = np.array([float(getattr(shoe, n)) for n in SHOE_FIELDS])
+    args = (body_values, shoe_values, float(v0), float(area), DEFAULT_RTOL, DEFAULT_ATOL)
+    out = run("simulate", build, args, **settings)
+    if int(out["status"]) != 0:  # the API's own error (and message), from the API's own solve
+        from ._simulate import simulate
+
+        simulate(body, shoe, v0=v0, area=area, **settings)
+        raise RuntimeError(f"the solve failed with status {int(out['status'])}")  # not reached
+    return out
+
+
+def metrics_dict(found: dict) -> dict:
+    """``Metrics.to_dict()`` of a program's {field: value}: plain numbers keyed by their SI names."""
+    from ._names import METRIC_KEYS
+
+    out = {key: float(found[name]) for name, key in METRIC_KEYS.items()}
+    out.update({flag: bool(found[flag]) for flag in ("has_impact_peak", "has_active_peak", "took_off")})
+    return out
+
+
+def as_run(out: dict, body, shoe, area: float = 2.0):
+    """A :class:`wobblejax.Run` of ``simulate_with_metrics``'s outputs (imports the solver's module)."""
+    import jax.numpy as jnp
+
+    from ._simulate import Run
+
+    fields = ("ts", "states", "grf", "status", "num_steps", "fine_ts", "fine_states")
+    return Run(body=body, shoe=shoe, area=jnp.asarray(area), **{n: jnp.asarray(out[n]) for n in fields})
+
+
+def jacobian_forward(body, shoe, v0, area, rtol, atol, names, t1, save_dt, max_steps):
+    """``_sensitivity._jacobian_forward`` of concrete scalar inputs as a stored program: the same
+    ``(values, d_body, d_shoe, d_v0, status)``, with ``d_body``, ``d_shoe`` a Body and a Shoe."""
+    from ._names import BODY_FIELDS, SHOE_FIELDS
+    from ._params import Body, Shoe
+
+    settings = dict(names=tuple(names), t1=float(t1), save_dt=float(save_dt), max_steps=int(max_steps))
+
+    def build():
+        from ._sensitivity import _jacobian_forward
+
+        def program(body_values, shoe_values, v0, area, rtol, atol):
+            body = Body(**dict(zip(BODY_FIELDS, body_values, strict=True)))
+            shoe = Shoe(**dict(zip(SHOE_FIELDS, shoe_values, strict=True)))
+            values, d_body, d_shoe, d_v0, status = _jacobian_forward(body, shoe, v0, area, rtol, atol, *settings.values())
+            d_body = {n: getattr(d_body, n) for n in BODY_FIELDS}
+            return values, d_body, {n: getattr(d_shoe, n) for n in SHOE_FIELDS}, d_v0, status
+
+        return program
+
+    body_values = np.array([float(getattr(body, n)) for n in BODY_FIELDS])
+    shoe_values = np.array([float(getattr(shoe, n)) for n in SHOE_FIELDS])
+    args = (body_values, shoe_values) + tuple(np.asarray(x, np.float64) for x in (v0, area, rtol, atol))
+    values, d_body, d_shoe, d_v0, status = run("jacobian_forward", build, args, **settings)
+    unchecked = lambda cls, d: jax.tree_util.tree_unflatten(  # noqa: E731  (derivatives, not parameters: no range check)
+        jax.tree_util.tree_structure(cls.hard() if cls is Shoe else cls()), [d[n] for n in cls.FIELDS])
+    return values, unchecked(Body, d_body), unchecked(Shoe, d_shoe), d_v0, status
+
+
+def batch(mesh, t1: float, rows: int, members: dict, area, rtol, atol, max_steps):
+    """``_batch.compiled(mesh, t1, rows)(members, area, rtol, atol, max_steps)`` as a stored program
+    (``members`` sharded over the mesh's devices, as ``_sweep._compute_chunk`` places them)."""
+
+    def build():
+        from ._batch import compiled
+
+        return compiled(mesh, t1, rows)
+
+    devices = [int(d.id) for d in mesh.devices.flat]
+    return run("batch", build, (members, area, rtol, atol, max_steps), t1=float(t1), rows=int(rows),
+               mesh=(mesh.axis_names, mesh.devices.shape, devices))  # fmt: skip
+
+
+def run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg):
+    """``_fit._run_start`` (one start of a fit: the whole optimisation loop) as a stored program,
+    one per residual function, settings and data shapes, called once per start.
+
+    Only for residual functions of this package (their source is in the key) and the named methods;
+    another (a user's function, an optax object) runs ``_run_start`` itself.
+    """
+    from ._fit import _run_start
+
+    module, qualname = getattr(residuals, "__module__", ""), getattr(residuals, "__qualname__", "")
+    ours = module.startswith("wobblejax.") and "<" not in qualname and isinstance(cfg.method, str)
+    if not ours or any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(data)):
+        return _run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg)
+    leaves, tree = jax.tree_util.tree_flatten(data)
+
+    def build():
+        def program(u0, fixed, leaves, tols, ref_u, ref_info):
+            data = jax.tree_util.tree_unflatten(tree, leaves)
+            return tuple(_run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg))
+
+        return program
+
+    args = (u0, fixed, tuple(leaves), tols, ref_u, ref_info)
+    return run("fit_start", build, args, residuals=f"{module}.{qualname}", cfg=cfg, data=str(tree))
+
+
+def solve(body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int, adjoint, n_fine: int = 0):
+    """``_simulate._solve`` of concrete inputs with the default adjoint as a stored program (the
+    same Run); under the caller's jit/grad/vmap, or with another adjoint, ``_solve`` itself."""
+    import diffrax
+    import jax.numpy as jnp
+
+    from ._names import BODY_FIELDS, SHOE_FIELDS
+    from ._params import Body, Shoe
+    from ._simulate import Run, _solve
+
+    inputs = (body, shoe, y0, area, t1, rtol, atol)
+    traced = any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(inputs))
+    if traced or type(adjoint) is not diffrax.RecursiveCheckpointAdjoint or adjoint.checkpoints is not None:
+        return _solve(*inputs, n_save=n_save, max_steps=max_steps, adjoint=adjoint, n_fine=n_fine)
+    settings = dict(n_save=int(n_save), max_steps=int(max_steps), n_fine=int(n_fine))
+    fields = ("ts", "states", "grf", "status", "num_steps", "fine_ts", "fine_states")
+
+    def build():
+        def program(body_values, shoe_values, y0, area, t1, rtol, atol):
+            body = Body(**dict(zip(BODY_FIELDS, body_values, strict=True)))
+            shoe = Shoe(**dict(zip(SHOE_FIELDS, shoe_values, strict=True)))
+            run = _solve(body, shoe, y0, area, t1, rtol, atol, adjoint=adjoint, **settings)
+            return {n: getattr(run, n) for n in fields}
+
+        return program
+
+    body_values = np.stack([np.asarray(getattr(body, n)) for n in BODY_FIELDS])
+    shoe_values = np.stack([np.asarray(getattr(shoe, n)) for n in SHOE_FIELDS])
+    out = run("solve", build, (body_values, shoe_values, y0, area, t1, rtol, atol), **settings)
+    arrays = {n: None if out[n] is None else jnp.asarray(out[n]) for n in fields}
+    return Run(body=body, shoe=shoe, area=jnp.asarray(area), **arrays)
