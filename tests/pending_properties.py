@@ -21,7 +21,6 @@ BASE = {n: float(getattr(BODY, n)) for n in wj.Body.FIELDS} | {n: float(getattr(
 FLAGS = {"impact_peak": "has_impact_peak", "impact_time": "has_impact_peak", "loading_rate": "has_impact_peak",
          "max_loading_rate": "has_impact_peak", "active_peak": "has_active_peak", "active_time": "has_active_peak",
          "contact_time": "took_off"}  # fmt: skip
-SAVE_DT = 1e-4  # simulate's default save step (s)
 TIMES = ("impact_time", "active_time", "contact_time")
 
 # Scales of each field; the contact law's exponents b, d, e are valid up to 4 (so b stops at 2.9x).
@@ -43,20 +42,6 @@ def _simulate_all(values, v0):
 def _bounced(m, k) -> bool:
     """The GRF returned to zero before the active peak: that "active peak" is a second touchdown."""
     return bool(m.took_off[k]) and bool(m.has_active_peak[k]) and float(m.contact_time[k]) < float(m.active_time[k])
-
-
-def _same_flat_peak(grf, name, a, b) -> bool:
-    """Two times of a maximum further apart than 10 us still name the same maximum when the GRF is so
-    flat there that it differs between them by under 1e-8 of the peak: 0.5 |F''| dt^2 < 1e-8 F, with
-    F'' from simulate's 0.1 ms samples. The time of a flat maximum is ill-conditioned: it moves by
-    (error of dF/dt) / |F''|. Measured: an active peak of 1158.48 N with F'' = -4.7e4 N/s^2; the
-    batch at its rtol 1e-6 put it 16 us from a scipy solve at rtol 1e-12 (3e-7: 2.6 us; 1e-7: 0.6 us),
-    where the GRF is 6e-6 N (5e-9 of the peak) below the maximum."""
-    if name not in ("impact_time", "active_time"):
-        return False
-    k = int(round(a / SAVE_DT))
-    curvature = abs(grf[k + 1] - 2 * grf[k] + grf[k - 1]) / SAVE_DT**2
-    return 0.5 * curvature * (a - b) ** 2 < 1e-8 * grf[k]
 
 
 @pytest.mark.slow
@@ -90,6 +75,6 @@ def test_every_member_is_sound_and_simulate_equals_the_batch(draws):
             if np.isnan(a) or np.isnan(b):
                 assert np.isnan(a) and np.isnan(b), (name, a, b, where)
             elif name in TIMES:
-                assert abs(a - b) < 10e-6 or _same_flat_peak(grf[k], name, a, b), (name, a, b, where)
+                assert abs(a - b) < 10e-6, (name, a, b, where)
             else:
                 assert a == pytest.approx(b, rel=1e-5), (name, a, b, where)
