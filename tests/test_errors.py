@@ -107,8 +107,16 @@ def test_cli_checks_every_output_path_before_writing_any(tmp_path):
 
 def test_cli_solver_failure_names_the_cause(capsys):
     assert run_cli(["simulate", "--set", "k1=1e14", "--set", "c1=1e-9"]) == 1
-    err = capsys.readouterr().err
+    err = visible(capsys.readouterr().err)
     assert "maximum number of solver steps" in err and len(err.strip().splitlines()) == 1
+
+
+def visible(stderr: str) -> str:
+    """What a terminal shows of stderr once the command ends: the progress line (redrawn after each
+    carriage return and cleared at the end) leaves nothing; each line shows its text after its last
+    carriage return."""
+    lines = (line.rsplit("\r", 1)[-1] for line in stderr.split("\n"))
+    return "\n".join(line for line in lines if line.strip())
 
 
 def run_cli(argv):

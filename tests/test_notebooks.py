@@ -20,7 +20,7 @@ NOTEBOOKS = [
     # a real runner: stances, three global searches with their fits; 724 s in quick mode (2 cores, load ~11)
     pytest.param("real_runner.ipynb", marks=pytest.mark.slow),
 ]
-TIMEOUT_S = 300  # per cell
+TIMEOUT_S = 1800  # per cell (real_runner's global search takes minutes on 2 shared cores)
 
 
 @pytest.mark.parametrize("name", NOTEBOOKS)

@@ -153,11 +153,13 @@ def run(name: str, build: Callable[[], Callable], args, **static):
     returning a dict or tuple of arrays), built only if the program is not stored yet.
 
     ``static`` are the values ``build`` closes over (they are part of the key). Returns the outputs
-    as numpy arrays, in the function's structure. Without a store (``WOBBLEJAX_PROGRAM_CACHE=0``, or
-    several processes under ``jax.distributed``) it is a plain ``jit`` of ``build()``.
+    as numpy arrays, in the function's structure. Without a store (``WOBBLEJAX_PROGRAM_CACHE=0``) it
+    is a plain ``jit`` of ``build()``; under ``jax.distributed`` too, returning its global jax arrays.
     """
     args = jax.tree_util.tree_map(lambda a: a if isinstance(a, jax.Array) else np.asarray(a), tuple(args))
-    if not enabled() or jax.process_count() > 1:
+    if jax.process_count() > 1:  # global arrays, over other processes' devices too: the caller gathers
+        return jax.jit(build())(*args)
+    if not enabled():
         return jax.tree_util.tree_map(np.asarray, jax.jit(build())(*args))
     key = f"{name}-{_key(name, static, args)}"
     call = _CALLABLES.get(key)
@@ -327,26 +329,34 @@ def run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg):
     """``_fit._run_start`` (one start of a fit: the whole optimisation loop) as a stored program,
     one per residual function, settings and data shapes, called once per start.
 
-    Only for residual functions of this package (their source is in the key) and the named methods;
-    another (a user's function, an optax object) runs ``_run_start`` itself.
+    Only for the shoe fit's residuals (their source is in the key) and the named methods; another
+    (a user's function, an optax object, the body and stance fits) runs ``_run_start`` itself.
     """
     from ._fit import _run_start
 
     module, qualname = getattr(residuals, "__module__", ""), getattr(residuals, "__qualname__", "")
-    ours = module.startswith("wobblejax.") and "<" not in qualname and isinstance(cfg.method, str)
+    # The shoe fit only (fit-shoe): the body and stance fits' data hold static grids and longer
+    # programs, and run ``_run_start`` itself.
+    ours = f"{module}.{qualname}" == "wobblejax._fit.shoe_residuals" and isinstance(cfg.method, str)
     if not ours or any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(data)):
         return _run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg)
     leaves, tree = jax.tree_util.tree_flatten(data)
+    # Array leaves are the program's inputs; any other leaf (e.g. a static save grid) is part of the
+    # program, closed over and in the key.
+    arrays = [isinstance(leaf, (jax.Array, np.ndarray, np.generic, float, int)) for leaf in leaves]
+    statics = [leaf for leaf, a in zip(leaves, arrays, strict=True) if not a]
 
     def build():
-        def program(u0, fixed, leaves, tols, ref_u, ref_info):
-            data = jax.tree_util.tree_unflatten(tree, leaves)
+        def program(u0, fixed, array_leaves, tols, ref_u, ref_info):
+            it, st = iter(array_leaves), iter(statics)
+            data = jax.tree_util.tree_unflatten(tree, [next(it) if a else next(st) for a in arrays])
             return tuple(_run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg))
 
         return program
 
-    args = (u0, fixed, tuple(leaves), tols, ref_u, ref_info)
-    return run("fit_start", build, args, residuals=f"{module}.{qualname}", cfg=cfg, data=str(tree))
+    args = (u0, fixed, tuple(leaf for leaf, a in zip(leaves, arrays, strict=True) if a), tols, ref_u, ref_info)
+    return run("fit_start", build, args, residuals=f"{module}.{qualname}", cfg=cfg, data=str(tree),
+               statics=repr(statics))
 
 
 def solve(body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int, adjoint, n_fine: int = 0):
