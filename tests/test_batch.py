@@ -37,6 +37,7 @@ def _assert_like_simulate(batch, i, body, shoe, v0):
             assert got == pytest.approx(float(want), rel=1e-5), (i, name)
 
 
+@pytest.mark.slow
 def test_batch_equals_simulate_on_random_draws():
     """Table 1 and the shoe's a, c within 30%, b, d, e across their ranges, v0 0.2-1.2 (note 14's draw)."""
     rng = np.random.default_rng(11)
@@ -51,6 +52,7 @@ def test_batch_equals_simulate_on_random_draws():
         _assert_like_simulate(batch, i, *member, v0[i])
 
 
+@pytest.mark.slow
 def test_edge_features_in_one_chunk():
     """No impact peak, an impact peak a few ms after touchdown, take-off, and step counts 100-700 in one chunk."""
     stiff = wj.replace(wj.Body(), k1=6e4, k2=6e4, k3=6e4, k4=2e5)
@@ -97,9 +99,11 @@ def test_status_of_bad_members_and_the_step_limit():
         np.testing.assert_array_equal(got[keep], getattr(ref.metrics, name)[keep], err_msg=name)
 
 
+@pytest.mark.slow
 def test_a_rise_longer_than_the_record_is_rerun_not_truncated():
-    """With a record of 8 rows every member's rise outgrows it: the chunk reruns them with longer
-    records, and the result is the same as with the default record."""
+    """With a record of 8 rows every member's rise outgrows it: the chunk reruns them with a record 4x
+    longer, and the result is the same as with that record from the start (a record the rise fits in
+    does not change the result; the same program as the rerun's, so one compile fewer)."""
     models = [(wj.Body(), wj.Shoe.hard(), v) for v in np.linspace(0.2, 1.2, CHUNK)]
     bodies, shoes, v0s = _stack(models)
     members = {f: np.asarray(getattr(bodies, f)) for f in wj.Body.FIELDS}
@@ -109,9 +113,9 @@ def test_a_rise_longer_than_the_record_is_rerun_not_truncated():
     mesh = _sweep._mesh()
     scalars = [jnp.asarray(settings[k], jnp.float64) for k in ("area", "rtol", "atol")]
     short = _batch.compiled(mesh, 0.25, 8)(members, *scalars, jnp.int32(settings["max_steps"]))
-    assert np.asarray(short["short"]).all()  # the rise takes more than 8 iterations
+    assert np.asarray(short["short"]).all()  # the rise takes more iterations than the record has rows
     got = _sweep._compute_chunk(members, settings, mesh, rows=8)
-    want = _sweep._compute_chunk(members, settings, mesh)
+    want = _sweep._compute_chunk(members, settings, mesh, rows=32)
     for name in FIELDS + ["status", "num_steps"]:
         np.testing.assert_array_equal(got[name], want[name], err_msg=name)
 
@@ -124,32 +128,4 @@ def test_one_compile_for_a_chunk_shape():
     assert res.chunks_computed == 2 and np.all(res.status == 0) and np.all(first.status == 0)
 
 
-_SHARDED = """
-import os
-os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
-import jax
-jax.config.update("jax_enable_x64", True)
-import numpy as np
-import wobblejax as wj
-assert len(jax.devices()) == 2
-v0 = np.linspace(0.2, 1.2, 8)
-body = wj.Body(k1=np.linspace(5e3, 8e3, 8), c1=np.array([700.0] * 7 + [3e4]))  # the last: many more steps
-both = wj.simulate_batch(body, wj.Shoe.hard(), v0, chunk_size=8)
-one = wj.simulate_batch(body, wj.Shoe.hard(), v0, chunk_size=8, devices=jax.devices()[:1])
-np.testing.assert_array_equal(both.status, one.status)
-np.testing.assert_array_equal(both.num_steps, one.num_steps)
-for name in list(wj.METRIC_KEYS) + ["has_impact_peak", "has_active_peak", "took_off"]:
-    np.testing.assert_allclose(getattr(both.metrics, name), getattr(one.metrics, name), rtol=1e-12, err_msg=name)
-print("same")
-"""
-
-
-@pytest.mark.slow
-def test_sharded_over_two_devices_equals_one_device():
-    """The batch sharded over 2 CPU devices (each its own loop on half the members) gives every member
-    the result it gets on one device, in member order (a fresh process: the device count is fixed at start)."""
-    import subprocess
-    import sys
-
-    out = subprocess.run([sys.executable, "-c", _SHARDED], capture_output=True, text=True, timeout=1200)
-    assert out.returncode == 0 and "same" in out.stdout, out.stderr[-2000:]
+# Sharding over 2 host devices and over 2 processes: tests/test_distributed.py (the sweeps run this batch path).

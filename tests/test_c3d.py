@@ -127,6 +127,7 @@ def test_cli_reports_bad_c3d_in_one_line(tmp_path, capsys):
     assert "no force platform" in err and str(path) in err and len(err.splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_cli_fits_a_c3d_force_plate_trace(tmp_path, capsys):
     """A gait-lab-like trace: 30 ms of flight, then 80 ms of stance from the scipy reference (1% noise),
     on plate 1 with the plate's z axis down (Fz negative); fit-body trims it to the stance and fits."""

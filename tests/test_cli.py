@@ -46,6 +46,7 @@ def test_set_changes_body_and_shoe(capsys):
     assert got["impact_peak_N"] == pytest.approx(float(expected.impact_peak), rel=1e-12)
 
 
+@pytest.mark.slow
 def test_reproduce_writes_the_whole_report(tmp_path, capsys):
     out = tmp_path / "report"
     assert main(["reproduce", "--out", str(out)]) == 0
@@ -164,6 +165,7 @@ def test_family_holds_table1_at_the_exact_ratio_and_marks_it(small_results):
     assert _points_under_legend(fig) == 0
 
 
+@pytest.mark.slow
 def test_fig2b_draws_the_loading_phase_and_lines_that_follow_the_curve(small_results):
     run = small_results.hard
     m = wj.metrics(run)

@@ -61,6 +61,7 @@ def test_pendulum_noise_and_text_output(tmp_path, capsys):
     assert sd == pytest.approx(0.01 * a[:, 2].max(), rel=0.2)
 
 
+@pytest.mark.slow
 def test_fit_shoe_recovers_table2_from_cli_curves(tmp_path, capsys, monkeypatch):
     """Two curves, one without a velocity column (impact velocity estimated from the data); the
     progress line names each start (on stderr, not with --no-progress)."""

@@ -8,8 +8,11 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import wobblejax as wj
+
+pytestmark = pytest.mark.slow  # fresh processes, each compiling the batch
 
 V0S = np.linspace(0.25, 1.15, 7)  # odd: the last chunk is padded
 K1S = [5e3, 7e3]

@@ -57,6 +57,7 @@ def test_invalid_value_inside_jit_raises():
         jax.block_until_ready(f(-1.0))
 
 
+@pytest.mark.slow
 def test_one_bad_member_of_a_batch_is_flagged_not_hidden():
     m1 = jnp.array([6.15, -1.0, 8.15])
 
@@ -70,6 +71,7 @@ def test_one_bad_member_of_a_batch_is_flagged_not_hidden():
     assert np.isnan(peak[1]) and np.all(np.isfinite(peak[[0, 2]])) and peak[2] > peak[0]
 
 
+@pytest.mark.slow
 def test_step_limit_is_reported():
     with pytest.raises(Exception, match="maximum number of steps|max_steps|maximum number of solver steps"):
         jax.block_until_ready(wj.simulate(wj.Body(), wj.Shoe.hard(), max_steps=5).grf)
@@ -105,6 +107,7 @@ def test_cli_checks_every_output_path_before_writing_any(tmp_path):
     assert list(tmp_path.iterdir()) == [], "the good path must not be written when another one is bad"
 
 
+@pytest.mark.slow
 def test_cli_solver_failure_names_the_cause(capsys):
     assert run_cli(["simulate", "--set", "k1=1e14", "--set", "c1=1e-9"]) == 1
     err = visible(capsys.readouterr().err)

@@ -74,6 +74,7 @@ def test_fitted_correlation_and_fisher_information():
     np.testing.assert_allclose(result.covariance_u @ info, np.eye(5), atol=1e-6)
 
 
+@pytest.mark.slow
 def test_fit_impact_velocities_of_curves_without_velocity_column():
     data = [wj.PendulumCurve(c.time, c.deformation, c.force, None, "no-velocity") for c in curves("hard")]
     result = wj.fit_shoe(data, 8.5, far_start("hard"), fit_v0=True)

@@ -139,6 +139,7 @@ def test_real_trial_stances_match_the_hand_count(threshold, lo, hi):
     assert np.all(found.metric("impact_time_s") < found.metric("active_time_s"))
 
 
+@pytest.mark.slow
 def test_stance_metrics_follow_wj_metrics_on_a_model_curve():
     run = wj.simulate(wj.Body(), wj.Shoe.hard(), t1=0.25, save_dt=1 / 3000)
     m = wj.metrics(run).to_dict()

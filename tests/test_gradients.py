@@ -71,6 +71,7 @@ def _model(name):
     return wj.Body(**body), wj.Shoe(**shoe), v0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["hard", "soft", "random-1", "random-2"])
 def test_every_derivative_matches_central_differences(name):
     base, values, fd = _finite_differences(name)
@@ -84,6 +85,7 @@ def test_every_derivative_matches_central_differences(name):
             assert table.elasticities[m][p] == pytest.approx(got * base[p] / table.values[m], rel=1e-12)
 
 
+@pytest.mark.slow
 def test_m4_barely_matters_but_its_derivative_is_right():
     # d(impact peak)/dm4 ~ 1e-3 N/kg (elasticity ~5e-5): held to 1e-5 relative, not to the
     # elasticity floor of the test above.
@@ -108,6 +110,7 @@ def _weighted(body, shoe, v0, w):
 _grad_weighted = jax.jit(jax.grad(_weighted, argnums=(0, 1, 2)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["hard", "random-2"])
 def test_reverse_mode_agrees_with_forward_mode(name):
     body, shoe, v0 = _model(name)
@@ -127,14 +130,14 @@ def test_reverse_mode_agrees_with_forward_mode(name):
         assert got == pytest.approx(sum(terms), rel=1e-7, abs=1e-12 * sum(abs(t) for t in terms)), p
 
 
-def test_vmap_of_grad_equals_a_loop_of_grad():
+@pytest.mark.slow
+def test_vmap_of_grad_equals_a_loop_of_grad_in_both_modes():
     m1, v0 = jnp.array([4.15, 6.15, 8.15]), jnp.array([0.5, 0.6, 0.8])
     bodies = wj.Body(m1=m1, **{f: jnp.full(3, getattr(wj.Body(), f)) for f in wj.Body.FIELDS if f != "m1"})
     shoe = wj.Shoe.soft()
     # gradient() (forward mode by default), batched by jax.vmap: a batch of gradients ...
     value, d_body, d_shoe, d_v0 = jax.vmap(gradient, in_axes=(0, None, 0))(bodies, shoe, v0)
     assert isinstance(d_body, wj.Body) and d_body.m1.shape == (3,)
-    impact_only = jnp.asarray(np.eye(len(METRICS))[METRICS.index("impact_peak")])
     for i in range(3):
         # ... equals one gradient() call per member (the same computation, to rounding) ...
         single = gradient(wj.Body(m1=m1[i]), shoe, v0[i])
@@ -144,8 +147,9 @@ def test_vmap_of_grad_equals_a_loop_of_grad():
         for f in wj.Shoe.FIELDS:
             np.testing.assert_allclose(getattr(d_shoe, f)[i], getattr(single[2], f), rtol=1e-10, atol=0)
         np.testing.assert_allclose(d_v0[i], single[3], rtol=1e-10)
-        # ... and one plain jax.grad call (reverse mode; rounding differs, see the test above).
-        rev_body, rev_shoe, rev_v0 = _grad_weighted(wj.Body(m1=m1[i]), shoe, v0[i], impact_only)
+        # ... and to gradient(mode="reverse") (one backward sweep; rounding differs, see the test above).
+        rev_value, rev_body, rev_shoe, rev_v0 = gradient(wj.Body(m1=m1[i]), shoe, v0[i], mode="reverse")
+        np.testing.assert_allclose(rev_value, single[0], rtol=1e-12)
         for f in wj.Body.FIELDS:
             np.testing.assert_allclose(getattr(d_body, f)[i], getattr(rev_body, f), rtol=1e-7, atol=0)
         for f in wj.Shoe.FIELDS:
@@ -154,16 +158,13 @@ def test_vmap_of_grad_equals_a_loop_of_grad():
     assert np.all(np.diff(np.asarray(d_body.m1)) != 0), "the members should differ"
 
 
-def test_gradient_modes_agree_and_bad_mode_is_refused():
-    forward = gradient(wj.Body(), wj.Shoe.hard(), 0.6)
-    reverse = gradient(wj.Body(), wj.Shoe.hard(), 0.6, mode="reverse")
-    np.testing.assert_allclose(forward[0], reverse[0], rtol=1e-12)
-    for a, b in zip(jax.tree_util.tree_leaves(forward[1:]), jax.tree_util.tree_leaves(reverse[1:]), strict=True):
-        np.testing.assert_allclose(a, b, rtol=1e-7, atol=0)
+def test_bad_gradient_mode_is_refused():
+    # The two modes agree member by member in test_vmap_of_grad_equals_a_loop_of_grad_in_both_modes.
     with pytest.raises(ValueError, match="mode must be"):
         gradient(wj.Body(), wj.Shoe.hard(), 0.6, mode="sideways")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("v0", [0.6, 1e-3, 0.0])
 def test_gradient_is_finite_and_right_at_contact_onset(v0):
     # The GRF 0.1 ms after touchdown, where x1 ~ 1e-5 m and d(x^d)/dx = d x^(d-1) is huge: the
@@ -195,6 +196,7 @@ def test_sensitivity_rejects_unknown_metric():
         sensitivity(wj.Body(), wj.Shoe.hard(), metrics=("peak",))
 
 
+@pytest.mark.slow
 def test_cli_json_and_tornado(tmp_path, capsys):
     from wobblejax.cli import main
 

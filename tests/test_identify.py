@@ -44,6 +44,7 @@ def base_body(**changes):
     [(FREE, 0.6), (("m1", "k1", "c2", "v0"), 0.75)],
     ids=["springs-dampers", "mass-and-v0"],
 )
+@pytest.mark.slow
 def test_noise_free_recovery_within_half_percent(free, truth_v0):
     ts, grf = curve(v0=truth_v0)
     truth = {**RUNNER, "v0": truth_v0}
@@ -55,6 +56,7 @@ def test_noise_free_recovery_within_half_percent(free, truth_v0):
     assert not fit.poorly_determined and not fit.structural
 
 
+@pytest.mark.slow
 def test_intervals_cover_the_truth_with_one_percent_noise():
     covered, total, widths = 0, 0, []
     for seed in range(3):
@@ -84,6 +86,7 @@ def test_k4_and_k5_enter_only_as_their_sum():
     np.testing.assert_allclose(np.asarray(a.grf), np.asarray(b.grf), rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_upper_body_in_the_first_30_ms_is_reported_unidentifiable():
     """m4 and c4 barely act on the GRF before the impact peak (section 3: m4 'had no effect on the
     impact force peak'), so with 1% noise the data cannot pin them down; c1 stays determined."""
@@ -99,6 +102,7 @@ def test_upper_body_in_the_first_30_ms_is_reported_unidentifiable():
     assert eig[0] < 1e-3 * eig[-1]
 
 
+@pytest.mark.slow
 def test_profile_likelihood_matches_laplace_interval():
     ts, grf = curve(noise=0.01, seed=1)
     profile = profile_likelihood(ts, grf, wj.Shoe.hard(), "k1", free=FREE, body=base_body(), starts=1)

@@ -12,17 +12,11 @@ import pytest
 from nbclient import NotebookClient
 
 NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
-NOTEBOOKS = [
-    "local_sensitivity.ipynb",
-    "sobol.ipynb",
-    "published_figures.ipynb",
-    "posterior.ipynb",
-    # a real runner: stances, three global searches with their fits; 724 s in quick mode (2 cores, load ~11)
-    pytest.param("real_runner.ipynb", marks=pytest.mark.slow),
-]
+NOTEBOOKS = ["local_sensitivity.ipynb", "sobol.ipynb", "published_figures.ipynb", "posterior.ipynb", "real_runner.ipynb"]
 TIMEOUT_S = 1800  # per cell (real_runner's global search takes minutes on 2 shared cores)
 
 
+@pytest.mark.slow  # a fresh kernel compiles everything its notebook runs: 50-400 s each on 2 cores
 @pytest.mark.parametrize("name", NOTEBOOKS)
 def test_notebook_executes(name, monkeypatch):
     path = NOTEBOOK_DIR / name

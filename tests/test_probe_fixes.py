@@ -172,6 +172,7 @@ def test_t1_limits_name_t1_and_are_refused_from_the_arithmetic(capsys):
 # --------------------------------------------------------------------------- model edge cases
 
 
+@pytest.mark.slow
 def test_negative_v0_under_vmap_is_invalid_input():
     shoe = wj.Shoe.hard()
     runs = jax.vmap(lambda v: wj.simulate(wj.Body(), shoe, v0=v, t1=0.02, throw=False))(jnp.array([-0.3, 0.5]))
@@ -182,6 +183,7 @@ def test_negative_v0_under_vmap_is_invalid_input():
         jax.jit(lambda v: wj.simulate(wj.Body(), shoe, v0=v, t1=0.02).grf)(-0.3).block_until_ready()
 
 
+@pytest.mark.slow
 def test_zero_grf_has_no_active_peak():
     shoe = wj.replace(wj.Shoe.hard(), a=0.0, c=0.0)
     run = wj.simulate(wj.Body(), shoe, t1=0.02)

@@ -57,6 +57,7 @@ def test_metrics_match_reference_at_random_parameters(seed):
 
 @pytest.mark.parametrize("change, v0", [(dict(b=0.75), 1.0), (dict(b=0.67, e=0.31), 1.0), (dict(d=0.375), 1.0),
                                        (dict(d=0.5625), 1.0)])
+@pytest.mark.slow
 def test_impact_within_a_few_samples_of_touchdown_matches_reference(change, v0):
     """Impacts at 1.1, 0.75 and 0.92 ms: on the 0.1 ms grid alone the maximum loading rate was 44% and
     76% high and the impact time 2.6% early (issue 15); the fine first 2 ms must hold the contract.
@@ -99,16 +100,15 @@ def test_user_initial_state():
     np.testing.assert_allclose(run.grf, grf, rtol=0, atol=1e-4 * grf.max())
 
 
-def test_jit_vmap_grad():
+@pytest.mark.slow
+def test_jit_vmap():
+    # Gradients through simulate + metrics are tested against finite differences in test_gradients.
     body, shoe = wj.Body(), wj.Shoe.hard()
     v0s = np.array([0.4, 0.6, 0.8])
     batched = jax.vmap(lambda v: wj.metrics(wj.simulate(body, shoe, v0=v)).impact_peak)(v0s)
     single = [float(wj.metrics(wj.simulate(body, shoe, v0=v)).impact_peak) for v in v0s]
     np.testing.assert_allclose(batched, single, rtol=1e-12)
     assert np.all(np.diff(batched) > 0)
-    g = jax.grad(lambda v: wj.metrics(wj.simulate(body, shoe, v0=v)).impact_peak)(0.6)
-    fd = (single[2] - single[0]) / 0.4
-    assert np.isfinite(g) and g > 0 and g == pytest.approx(fd, rel=0.1)
 
 
 def test_missing_features_are_nan_with_flags():

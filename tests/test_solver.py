@@ -43,6 +43,7 @@ def test_dense_output_matches_diffrax_tsit5(shoe):
     np.testing.assert_allclose(ours.ys, theirs.ys, rtol=1e-7, atol=1e-10)
 
 
+@pytest.mark.slow
 def test_gradient_matches_diffrax_tsit5():
     def final_x1(v0, solver):
         return _solve(solver, wj.Shoe.hard(), v0, diffrax.SaveAt(t1=True)).ys[-1, 0]

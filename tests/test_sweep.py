@@ -25,6 +25,7 @@ def _single(body, shoe, v0, **kw):
     return wj.metrics(run), int(run.status)
 
 
+@pytest.mark.slow
 def test_grid_matches_per_member_simulate_and_mass_ratio_keeps_totals():
     body = wj.Body(k1=7e3)
     v0s, ratios = np.array([0.35, 0.9]), np.array([0.5, 2.0])
@@ -43,6 +44,7 @@ def test_grid_matches_per_member_simulate_and_mass_ratio_keeps_totals():
     assert res.metrics.impact_peak[1, 1, 0] > res.metrics.impact_peak[1, 0, 0]
 
 
+@pytest.mark.slow
 def test_batch_save_grid_keeps_the_core_accuracy():
     """The batch path samples at the solver's steps (at BATCH_RTOL): peaks must still match an
     independent scipy DOP853 solution (1e-5 relative, 10 us), and the same solve sampled on
@@ -101,6 +103,7 @@ def test_batch_metrics_between_far_apart_steps_match_reference():
         assert batch.metrics.max_loading_rate[row] == pytest.approx(expected["max_loading_rate"], rel=1e-4), i
 
 
+@pytest.mark.slow
 def test_batch_of_one_body_at_a_list_of_velocities():
     res = wj.simulate_batch(wj.Body(), wj.Shoe.hard(), [0.4, 0.8], chunk_size=CHUNK)
     assert res.shape == (2,) and np.all(res.status == 0)
@@ -126,6 +129,7 @@ def test_csv_round_trip(tmp_path):
     assert not [p for p in tmp_path.iterdir() if p.name != "sweep.csv"]  # no temporary left behind
 
 
+@pytest.mark.slow
 def test_one_compile_per_shape_and_padded_last_chunk():
     shoe = wj.Shoe.hard()
     wj.sweep(wj.Body(), shoe, v0=np.linspace(0.3, 1.0, 5), chunk_size=4, save_dt=1e-4)
@@ -137,6 +141,7 @@ def test_one_compile_per_shape_and_padded_last_chunk():
     np.testing.assert_allclose(res.metrics.active_peak[-1], m.active_peak, rtol=1e-12)  # the padded chunk
 
 
+@pytest.mark.slow
 def test_failing_members_are_flagged_and_the_rest_finish():
     n = 4
     columns = {f: np.full(n, float(getattr(wj.Body(), f))) for f in wj.Body.FIELDS}

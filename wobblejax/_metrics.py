@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import diffrax
@@ -57,20 +58,24 @@ class Metrics(eqx.Module):
         return out
 
 
+@functools.partial(jax.jit, static_argnums=0)
+def _flow_derivative(order: int, y, body, shoe, area):
+    """The ``order``-th time derivative (0-3) of F at one state (8,) along the vector field (exact).
+
+    One jitted function per order, so every call site of the metrics reuses one traced (and, under
+    differentiation, one linearized) program instead of tracing the nested jvps again: the metrics'
+    program is a tenth of the size it would be inlined."""
+    args = (body, shoe, area)
+    fn = lambda y: ground_force(y, body, shoe, area)  # noqa: E731
+    for _ in range(order):
+        fn = (lambda g: lambda y: jax.jvp(g, (y,), (vector_field(0.0, y, args),))[1])(fn)
+    return fn(y)
+
+
 def _flow_derivatives(run: Run):
     """Functions of one state (8,): F and its 1st to 3rd time derivatives along the vector field (exact)."""
-    args = (run.body, run.shoe, run.area)
-
-    def force(y):
-        return ground_force(y, run.body, run.shoe, run.area)
-
-    def along_flow(fn):
-        return lambda y: jax.jvp(fn, (y,), (vector_field(0.0, y, args),))[1]
-
-    d1 = along_flow(force)
-    d2 = along_flow(d1)
-    d3 = along_flow(d2)
-    return force, d1, d2, d3
+    return tuple(functools.partial(_flow_derivative, order, body=run.body, shoe=run.shoe, area=run.area)
+                 for order in range(4))  # fmt: skip
 
 
 def _derivatives_at(run: Run):

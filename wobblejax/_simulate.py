@@ -121,6 +121,11 @@ def _check_scalar(name, value, unit, *, positive=False, nonnegative=False):
 
 
 @eqx.filter_jit
+def fine_count(t1: float, save_dt: float) -> int:
+    """How many uniform fine samples ``simulate`` adds over its first FINE_WINDOW s (0 on a grid that fine)."""
+    return int(round(min(FINE_WINDOW, float(t1)) / FINE_DT)) + 1 if save_dt > FINE_DT else 0
+
+
 def _solve(
     body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int, adjoint, ts=None, save_steps: bool = False,
     n_fine: int = 0,
@@ -141,7 +146,7 @@ def _solve(
     safe_shoe = jax.tree_util.tree_map(lambda x, d: jnp.where(invalid, d, x), shoe, Shoe.hard())
     safe_y0 = jnp.where(invalid, touchdown_state(0.6), y0)
     safe_area = jnp.where(invalid, 2.0, area)
-    ts = jnp.linspace(0.0, t1, n_save) if ts is None else ts
+    ts = jnp.linspace(0.0, t1, n_save) if ts is None else jnp.asarray(ts)
     saveat = diffrax.SaveAt(t0=True, steps=True) if save_steps else diffrax.SaveAt(ts=ts)
     if n_fine:
         uniform = jnp.linspace(0.0, jnp.minimum(FINE_WINDOW, t1), n_fine)
@@ -265,7 +270,7 @@ def simulate(
         n_save=n_save,
         max_steps=max_steps,
         adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
-        n_fine=int(round(min(FINE_WINDOW, float(t1)) / FINE_DT)) + 1 if save_dt > FINE_DT else 0,
+        n_fine=fine_count(t1, save_dt),
     )
     if not throw:
         return run

@@ -12,6 +12,7 @@ order, on every process.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
 import sys
@@ -31,7 +32,7 @@ from ._metrics import IMPACT_WINDOW, METRIC_KEYS, Metrics, _metrics_one
 from ._model import touchdown_state
 from ._names import GRID_NAMES
 from ._params import Body, Shoe
-from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, DEFAULT_SAVE_DT, STATUS, _solve, simulate
+from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, DEFAULT_SAVE_DT, STATUS, _solve, fine_count, simulate
 
 #: rtol of the batch path at the solver's steps (``save_dt=None``); on a save grid it is simulate's
 #: ``DEFAULT_RTOL``. There the metrics polish every feature on the solution, which keeps them within
@@ -108,11 +109,28 @@ def _chunk(members, area, rtol, atol, *, t1: float, save_dt: float, max_steps: i
         run = _solve(
             body, shoe, y0, area, t1, rtol, atol, n_save=2 if ts is None else len(ts),
             max_steps=max_steps, adjoint=diffrax.RecursiveCheckpointAdjoint(), ts=ts,
-            save_steps=ts is None,
+            save_steps=ts is None, n_fine=0 if ts is None else fine_count(t1, save_dt),
         )  # fmt: skip
         return _metrics_one(run, polish=ts is None), run.status, run.num_steps
 
     return jax.vmap(one)(members)
+
+
+#: How long a process waits for the others at a barrier (ms): one may still be compiling.
+BARRIER_TIMEOUT_MS = 3_600_000
+_BARRIERS = itertools.count()
+
+
+def _barrier(name: str) -> None:
+    """Wait for every process (jax.distributed's coordination service, no device collective) before a
+    collective: gloo sets a collective up with a 30 s deadline, shorter than one process may spend
+    compiling while another waits (the loopback test failed so under load). Every process passes the
+    same barriers in the same order, so the counter names them alike."""
+    from jax._src import distributed  # the coordination client: jax has no public barrier without a collective
+
+    client = distributed.global_state.client
+    if client is not None:
+        client.wait_at_barrier(f"wobblejax-{name}-{next(_BARRIERS)}", timeout_in_ms=BARRIER_TIMEOUT_MS)
 
 
 def _mesh(devices=None):
@@ -142,6 +160,7 @@ def _compute_chunk(members: dict[str, np.ndarray], settings: dict, mesh, rows: i
     if jax.process_count() > 1:
         from jax.experimental import multihost_utils
 
+        _barrier("chunk")
         tree = multihost_utils.process_allgather(tree, tiled=True)
     part = {k: np.array(v) for k, v in tree.items()}
     short = part.pop("short")
@@ -402,6 +421,7 @@ class _Store:
                 self._open(fingerprint, n, chunk_size, resume)
             except ValueError as err:
                 error = err
+        _barrier("store")
         failed = int(np.asarray(multihost_utils.broadcast_one_to_all(np.int32(error is not None))))
         if error is not None:
             raise error
@@ -567,6 +587,7 @@ def _run_members(members, settings, *, chunk_size, progress, out, resume, shape,
                 if jax.process_index() == 0:
                     stored = {k: part for k in range(n_chunks) if (part := load(k)) is not None}
                     mask[list(stored)] = 1
+                _barrier("resume")
                 mask = np.asarray(multihost_utils.broadcast_one_to_all(mask))
                 if jax.process_index() != 0:
                     stored = {int(k): load(int(k)) for k in np.flatnonzero(mask)}
