@@ -4,7 +4,6 @@ A notebook fails the test if any cell raises, including its own ``assert`` cells
 notebook, add its file name to NOTEBOOKS.
 """
 
-import os
 from pathlib import Path
 
 import nbformat
@@ -12,7 +11,9 @@ import pytest
 from nbclient import NotebookClient
 
 NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
-NOTEBOOKS = ["local_sensitivity.ipynb", "sobol.ipynb", "published_figures.ipynb", "posterior.ipynb", "real_runner.ipynb"]
+NOTEBOOKS = [
+    "local_sensitivity.ipynb", "sobol.ipynb", "published_figures.ipynb", "posterior.ipynb", "real_runner.ipynb",
+]  # fmt: skip
 TIMEOUT_S = 1800  # per cell (real_runner's global search takes minutes on 2 shared cores)
 
 
@@ -35,4 +36,3 @@ def test_notebook_executes(name, monkeypatch):
     code = [c for c in committed.cells if c.cell_type == "code"]
     assert all(c.get("execution_count") for c in code), f"{name} is not committed executed"
     assert any(o.get("data", {}).get("image/png") for c in code for o in c.get("outputs", [])), f"{name} has no plot"
-    assert os.environ["WOBBLEJAX_QUICK"] == "1"

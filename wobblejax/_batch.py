@@ -296,7 +296,7 @@ def _refine(state, area, *, rows: int):
     return _features(c, body, shoe, area, status, rows)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def compiled(mesh, t1: float, rows: int):
     """The batch function for a mesh (one axis, ``batch``): every device runs its own loop on its
     block of members (``shard_map``, no collective in the loop), results in member order.

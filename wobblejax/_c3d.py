@@ -22,8 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-#: A curve needs at least this many samples to be fitted.
-MIN_SAMPLES = 10
+from ._names import MIN_SAMPLES  # a curve needs at least this many samples
 
 #: Position of Fz (1-based) among a platform's channels, by platform TYPE; type 3 sums four.
 _FZ_CHANNELS = {1: (3,), 2: (3,), 3: (5, 6, 7, 8), 4: (3,), 5: (3,), 6: (3,), 7: (3,)}

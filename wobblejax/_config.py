@@ -6,7 +6,6 @@ import os
 import sys
 from pathlib import Path
 
-
 _ENABLED: list[Path] = []  # the folder enable_compilation_cache chose last
 
 

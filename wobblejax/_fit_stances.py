@@ -31,8 +31,8 @@ import numpy as np
 
 from . import _fit
 from ._identify import FITTABLE, UNITS, _base_values, check_structure
-from ._params import GRAVITY, Body, Shoe
 from ._model import touchdown_state
+from ._params import GRAVITY, Body, Shoe
 from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, _solve, simulate
 
 DEFAULT_FREE = ("m1", "k1", "c1", "k2", "c2", "a", "c")

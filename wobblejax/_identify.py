@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _fit
-from ._names import FITTABLE
+from ._names import FITTABLE, MIN_SAMPLES
 from ._params import Body, Shoe
 from ._simulate import simulate
 
@@ -199,8 +199,8 @@ def _check_curve(ts, grf):
     ts, grf = np.asarray(ts, float).ravel(), np.asarray(grf, float).ravel()
     if ts.shape != grf.shape:
         raise ValueError(f"time and force must have the same length, got {ts.size} and {grf.size}")
-    if ts.size < 8:
-        raise ValueError(f"a GRF curve needs at least 8 samples, got {ts.size}")
+    if ts.size < MIN_SAMPLES:
+        raise ValueError(f"a GRF curve needs at least {MIN_SAMPLES} samples, got {ts.size}")
     if not (np.all(np.isfinite(ts)) and np.all(np.isfinite(grf))):
         raise ValueError("time and force must be finite (no NaN)")
     if ts[0] < 0 or np.any(np.diff(ts) <= 0):

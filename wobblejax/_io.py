@@ -23,10 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._names import GRAVITY
-
-#: Fewest data rows a curve may have.
-MIN_SAMPLES = 8
+from ._names import GRAVITY, MIN_SAMPLES
 
 #: Accepted columns: quantity -> {unit suffix: factor to SI}.
 PENDULUM_COLUMNS = {

@@ -106,6 +106,23 @@ def _hermite_coefficients(h, f0, f1, d0, d1, dd0, dd1):
     return jnp.stack([c0, c1, c2, c3, c4, c5])
 
 
+def _search(step, s, args, iterations: int):
+    """``iterations`` of ``s = step(s, *args)`` on stopped gradients: the search carries no derivative
+    (see ``_implicit``), which keeps the metrics' derivative programs small."""
+    s, args = jax.lax.stop_gradient((s, args))
+    for _ in range(iterations):
+        s = step(s, *args)
+    return s
+
+
+def _implicit(s, correction, lo=0.0, hi=1.0):
+    """``s`` (a converged search on stopped gradients) with the derivative of one more Newton
+    ``correction``: the implicit-function derivative of the root, the value unchanged (``x - x`` is 0
+    exactly). A root clipped to an end of its interval [lo, hi] keeps a zero derivative."""
+    correction = jnp.where((s > lo) & (s < hi), correction, 0.0)
+    return s + (correction - jax.lax.stop_gradient(correction))
+
+
 def _polyval(c, s):
     return sum(c[k] * s**k for k in range(6))
 
@@ -115,8 +132,8 @@ def _refine_max(ts, j, at):
 
     ``at(k)`` gives (value, slope, curvature) at the samples k. Brackets [j, j+1] if the value is
     still rising at j, else [j-1, j]; a bracket without a sign change of the slope (a maximum at the
-    edge of the data) returns the sample itself. Newton on the interpolant's slope, unrolled, so the
-    result is differentiable. Returns (time, value, i, bracketed): the bracket is [i, i+1], for
+    edge of the data) returns the sample itself. Newton on the interpolant's slope (``_search``), its
+    derivative that of the root (``_implicit``). Returns (time, value, i, bracketed): the bracket is [i, i+1], for
     ``_polish`` to finish.
     """
     n = ts.shape[0]
@@ -129,10 +146,13 @@ def _refine_max(ts, j, at):
     curve = jnp.stack([k * slope[k] for k in range(1, 6)] + [jnp.zeros_like(c[0])])
     bracketed = (df[0] > 0) & (df[1] <= 0)
     denom = jnp.where(bracketed, df[0] - df[1], 1.0)
-    s = jnp.clip(df[0] / denom, 0.0, 1.0)
-    for _ in range(8):
-        step = _polyval(slope, s) / jnp.where(_polyval(curve, s) < 0, _polyval(curve, s), -1.0)
-        s = jnp.clip(s - step, 0.0, 1.0)
+
+    def newton(s, slope, curve):
+        return s - _polyval(slope, s) / jnp.where(_polyval(curve, s) < 0, _polyval(curve, s), -1.0)
+
+    s = _search(lambda s, slope, curve: jnp.clip(newton(s, slope, curve), 0.0, 1.0), jnp.clip(df[0] / denom, 0.0, 1.0),
+                (slope, curve), 8)  # fmt: skip
+    s = _implicit(s, newton(s, slope, curve) - s)
     t_ref, f_ref = ts[i] + s * h, _polyval(c, s)
     return jnp.where(bracketed, t_ref, ts[j]), jnp.where(bracketed, f_ref, f_j[0]), i, bracketed
 
@@ -167,14 +187,17 @@ def _polish(run: Run, fns, i, t_est, target, order: int):
     n = 4 if order == 0 else order + 2  # how many derivatives of F (from the 0th) the series uses
     derivatives = [fn(y) for fn in fns[:n]]
 
-    def taylor(k, tau):  # d^k F / dt^k at t_est + tau
+    def taylor(k, tau, derivatives=derivatives):  # d^k F / dt^k at t_est + tau
         return sum(derivatives[k + m] * tau**m / math.factorial(m) for m in range(n - k))
 
-    tau = jnp.zeros_like(t_est)
-    for _ in range(3):
-        slope = taylor(order + 1, tau)
-        tau = tau - jnp.where(slope != 0, (taylor(order, tau) - target) / jnp.where(slope != 0, slope, 1.0), 0.0)
-    tau = jnp.clip(tau, run.ts[i] - t_est, run.ts[i + 1] - t_est)
+    def newton(tau, derivatives, target):
+        slope = taylor(order + 1, tau, derivatives)
+        step = (taylor(order, tau, derivatives) - target) / jnp.where(slope != 0, slope, 1.0)
+        return tau - jnp.where(slope != 0, step, 0.0)
+
+    lo, hi = run.ts[i] - t_est, run.ts[i + 1] - t_est
+    tau = jnp.clip(_search(newton, jnp.zeros_like(t_est), (derivatives, target), 3), lo, hi)
+    tau = _implicit(tau, newton(tau, derivatives, target) - tau, lo, hi)
     return t_est + tau, taylor(0, tau), taylor(1, tau)
 
 
@@ -192,7 +215,7 @@ def _crossing(ts, f, df, ddf_at, level, allowed):
     """First upward crossing of ``level`` by F among the allowed intervals [i, i+1].
 
     Returns (time, dF/dt there, found, i), from the local quintic Hermite interpolant (Newton,
-    unrolled, so differentiable).
+    ``_search``; the derivative of the root, ``_implicit``).
     """
     n = ts.shape[0]
     up = (f[:-1] < level) & (f[1:] >= level) & allowed[:-1]
@@ -203,10 +226,12 @@ def _crossing(ts, f, df, ddf_at, level, allowed):
     c = _hermite_coefficients(h, f[i], f[i + 1], df[i], df[i + 1], ddf[0], ddf[1])
     slope = jnp.stack([k * c[k] for k in range(1, 6)] + [jnp.zeros_like(c[0])])
     gap = f[i + 1] - f[i]
-    s = jnp.clip((level - f[i]) / jnp.where(found & (gap > 0), gap, 1.0), 0.0, 1.0)
-    for _ in range(8):
-        d = _polyval(slope, s)
-        s = jnp.clip(s - (_polyval(c, s) - level) / jnp.where(d > 0, d, 1.0), 0.0, 1.0)
+    def newton(s, c, slope, level):
+        return s - (_polyval(c, s) - level) / jnp.where(_polyval(slope, s) > 0, _polyval(slope, s), 1.0)
+
+    s0 = jnp.clip((level - f[i]) / jnp.where(found & (gap > 0), gap, 1.0), 0.0, 1.0)
+    s = _search(lambda s, *a: jnp.clip(newton(s, *a), 0.0, 1.0), s0, (c, slope, level), 8)
+    s = _implicit(s, newton(s, c, slope, level) - s)
     return ts[i] + s * h, jnp.where(found, _polyval(slope, s) / h, -jnp.inf), found, i
 
 
@@ -315,11 +340,14 @@ def _take_off(ts, f, df, ddf_at, allowed):
     i_off, took_off = _first(lands & allowed)
     h_off = ts[jnp.minimum(i_off + 1, ts.shape[0] - 1)] - ts[i_off]  # samples may be unevenly spaced
     ddf_off = ddf_at(i_off[None])[0]
-    tau = jnp.clip(-f[i_off] / jnp.where(df[i_off] < 0, df[i_off], -1.0), 0.0, h_off)
-    for _ in range(4):
-        val = f[i_off] + df[i_off] * tau + 0.5 * ddf_off * tau**2
-        slope = df[i_off] + ddf_off * tau
-        tau = jnp.clip(tau - val / jnp.where(slope < 0, slope, -1.0), 0.0, h_off)
+    def newton(tau, f0, df0, ddf0):
+        slope = df0 + ddf0 * tau
+        return tau - (f0 + df0 * tau + 0.5 * ddf0 * tau**2) / jnp.where(slope < 0, slope, -1.0)
+
+    series = (f[i_off], df[i_off], ddf_off)
+    tau0 = jnp.clip(-f[i_off] / jnp.where(df[i_off] < 0, df[i_off], -1.0), 0.0, h_off)
+    tau = _search(lambda tau, *a: jnp.clip(newton(tau, *a), 0.0, h_off), tau0, series, 4)
+    tau = _implicit(tau, newton(tau, *series) - tau, 0.0, h_off)
     return ts[i_off] + tau, took_off
 
 

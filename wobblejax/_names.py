@@ -10,6 +10,12 @@ import math
 
 GRAVITY = 9.81  # m/s^2, "g is the gravity constant" (section 2)
 
+#: Per-run status codes (``run.status``) of every solve (simulate, the batch, the pendulum); 0 is success.
+STATUS = {0: "ok", 1: "invalid input", 2: "maximum number of solver steps reached", 3: "solver failed"}
+
+#: Fewest samples a measured curve may have (every reader and fit).
+MIN_SAMPLES = 8
+
 #: Body fields (Table 1): masses (kg), springs (N/m), dampers (N s/m).
 MASSES = ("m1", "m2", "m3", "m4")
 SPRINGS = ("k1", "k2", "k3", "k4", "k5")

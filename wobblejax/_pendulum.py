@@ -52,6 +52,7 @@ import optimistix as optx
 
 from ._contact import contact_force, unclipped_contact_force
 from ._names import PENDULUM_MASS, PENDULUM_SAVE_DT, PENDULUM_V0
+from ._names import STATUS as STATUS  # the per-run codes of every solve, as simulate's
 from ._params import Shoe
 from ._simulate import _save_count, raise_on_failure
 from ._solver import Tsit5
@@ -64,9 +65,6 @@ DEFAULT_SAVE_DT = PENDULUM_SAVE_DT  # s: 10 kHz, ~230 samples over a hard-shoe i
 DEFAULT_RTOL = 1e-8
 DEFAULT_ATOL = 1e-11
 DEFAULT_MAX_STEPS = 4096
-
-#: Per-run status codes (``run.status``), as for :func:`wobblejax.simulate`; 0 is success.
-STATUS = {0: "ok", 1: "invalid input", 2: "maximum number of solver steps reached", 3: "solver failed"}
 
 
 class PendulumRun(eqx.Module):

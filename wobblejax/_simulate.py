@@ -11,11 +11,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._model import ground_force, touchdown_state, vector_field
+from ._names import STATUS as STATUS  # per-member codes of a Run; 0 is success
 from ._params import Body, Shoe
 from ._solver import Tsit5
-
-#: Per-member status codes of a Run (``run.status``); 0 is success.
-STATUS = {0: "ok", 1: "invalid input", 2: "maximum number of solver steps reached", 3: "solver failed"}
 
 
 class SolveError(RuntimeError):
@@ -46,8 +44,10 @@ from ._names import DEFAULT_ATOL as DEFAULT_ATOL  # noqa: E402
 from ._names import DEFAULT_MAX_STEPS as DEFAULT_MAX_STEPS  # noqa: E402
 from ._names import DEFAULT_RTOL as DEFAULT_RTOL  # noqa: E402
 from ._names import DEFAULT_SAVE_DT as DEFAULT_SAVE_DT  # noqa: E402  (s, 0.1 ms)
+
 #: Most saved samples of one run: 1e7 states are 640 MB (t1 up to 1000 s at 0.1 ms).
 from ._names import MAX_SAVES as MAX_SAVES  # noqa: E402
+
 #: First solver step (s). At touchdown x1 = 0, where the contact law's x^d (d < 1) has an unbounded
 #: derivative: diffrax's initial-step heuristic sees F = 0 there and starts with 0.2-1.6 ms, and
 #: the error estimate of a step across that singular start understates its error (the impact peak

@@ -25,14 +25,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _batch
 from ._atomic import atomic_path
 from ._batch import MAX_RECORD_ROWS, RECORD_ROWS
 from ._metrics import IMPACT_WINDOW, METRIC_KEYS, Metrics, _metrics_one
 from ._model import touchdown_state
 from ._names import GRID_NAMES
 from ._params import Body, Shoe
-from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, DEFAULT_SAVE_DT, STATUS, _solve, fine_count, simulate
+from ._simulate import (
+    DEFAULT_ATOL,
+    DEFAULT_MAX_STEPS,
+    DEFAULT_RTOL,
+    DEFAULT_SAVE_DT,
+    STATUS,
+    _solve,
+    fine_count,
+    simulate,
+)
 
 #: rtol of the batch path at the solver's steps (``save_dt=None``); on a save grid it is simulate's
 #: ``DEFAULT_RTOL``. There the metrics polish every feature on the solution, which keeps them within
@@ -138,7 +146,9 @@ def _mesh(devices=None):
     return jax.sharding.Mesh(devices, ("batch",))
 
 
-def _compute_chunk(members: dict[str, np.ndarray], settings: dict, mesh, rows: int = RECORD_ROWS) -> dict[str, np.ndarray]:
+def _compute_chunk(
+    members: dict[str, np.ndarray], settings: dict, mesh, rows: int = RECORD_ROWS
+) -> dict[str, np.ndarray]:
     """Run one padded chunk sharded over the mesh; return numpy arrays (on every process).
 
     At the solver's steps (``save_dt=None``) the chunk runs in the batch integrator (``_batch``),
@@ -551,7 +561,7 @@ def _progress_bar(total: int, enabled, desc: str):
     return tqdm(total=total, desc=desc, unit="chunk")
 
 
-def _run_members(members, settings, *, chunk_size, progress, out, resume, shape, devices=None, desc="sweep"):
+def _run_members(members, settings, *, chunk_size, progress, out, resume, devices=None, desc="sweep"):
     n = len(members["v0"])
     mesh = _mesh(devices)
     ndev = mesh.devices.size
@@ -703,7 +713,7 @@ def simulate_batch(
     members["v0"] = _leaf(v0s, n, "v0s")
     settings = _settings(t1, area, save_dt, rtol, atol, max_steps)
     columns, counts = _run_members(members, settings, chunk_size=chunk_size, progress=progress, out=out,
-                                   resume=resume, shape=(n,), devices=devices, desc="batch")  # fmt: skip
+                                   resume=resume, devices=devices, desc="batch")  # fmt: skip
     return BatchResult(columns, (n,), **counts)
 
 
@@ -778,5 +788,5 @@ def sweep_axes(body, shoe, grids: dict, *, v0=0.6, t1=0.25, area=2.0, save_dt=BA
     members = {k: np.asarray(v, dtype=np.float64) for k, v in values.items()}
     settings = _settings(t1, area, save_dt, rtol, atol, max_steps)
     columns, counts = _run_members(members, settings, chunk_size=chunk_size, progress=progress, out=out,
-                                   resume=resume, shape=shape, devices=devices)  # fmt: skip
+                                   resume=resume, devices=devices)  # fmt: skip
     return SweepResult(columns, axes, (body, shoe, float(v0), float(t1), float(area)), **counts)

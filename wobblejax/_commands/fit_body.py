@@ -16,10 +16,10 @@ from ._common import (
     atomic_path,
     busy,
     finite_float,
-    model_from_args,
-    parse_assignments,
     fit_status,
     inputs_record,
+    model_from_args,
+    parse_assignments,
     print_json,
 )
 
