@@ -120,12 +120,12 @@ def _check_scalar(name, value, unit, *, positive=False, nonnegative=False):
         raise ValueError(f"{name} must be {want}{' ' + unit if unit else ''}, got {float(arr[bad][0]):g}")
 
 
-@eqx.filter_jit
 def fine_count(t1: float, save_dt: float) -> int:
     """How many uniform fine samples ``simulate`` adds over its first FINE_WINDOW s (0 on a grid that fine)."""
     return int(round(min(FINE_WINDOW, float(t1)) / FINE_DT)) + 1 if save_dt > FINE_DT else 0
 
 
+@eqx.filter_jit
 def _solve(
     body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int, adjoint, ts=None, save_steps: bool = False,
     n_fine: int = 0,
