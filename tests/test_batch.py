@@ -128,4 +128,32 @@ def test_one_compile_for_a_chunk_shape():
     assert res.chunks_computed == 2 and np.all(res.status == 0) and np.all(first.status == 0)
 
 
-# Sharding over 2 host devices and over 2 processes: tests/test_distributed.py (the sweeps run this batch path).
+_SHARDED = """
+import os
+os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
+import jax
+jax.config.update("jax_enable_x64", True)
+import numpy as np
+import wobblejax as wj
+assert len(jax.devices()) == 2
+v0 = np.linspace(0.2, 1.2, 8)
+body = wj.Body(k1=np.linspace(5e3, 8e3, 8), c1=np.array([700.0] * 7 + [3e4]))  # the last: many more steps
+both = wj.simulate_batch(body, wj.Shoe.hard(), v0, chunk_size=8)
+one = wj.simulate_batch(body, wj.Shoe.hard(), v0, chunk_size=8, devices=jax.devices()[:1])
+np.testing.assert_array_equal(both.status, one.status)
+np.testing.assert_array_equal(both.num_steps, one.num_steps)
+for name in list(wj.METRIC_KEYS) + ["has_impact_peak", "has_active_peak", "took_off"]:
+    np.testing.assert_allclose(getattr(both.metrics, name), getattr(one.metrics, name), rtol=1e-12, err_msg=name)
+print("same")
+"""
+
+
+@pytest.mark.slow
+def test_sharded_over_two_devices_equals_one_device():
+    """The batch sharded over 2 CPU devices (each its own loop on half the members) gives every member
+    the result it gets on one device, in member order (a fresh process: the device count is fixed at start)."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _SHARDED], capture_output=True, text=True, timeout=1200)
+    assert out.returncode == 0 and "same" in out.stdout, out.stderr[-2000:]
