@@ -55,8 +55,11 @@ def test_metrics_match_reference_at_random_parameters(seed):
     _assert_metrics_close(m, expected)
 
 
+CUSP = dict(b=0.5175, e=0.5)  # e < 1: |v1|^e has an unbounded derivative where v1 changes sign, after the peak
+
+
 @pytest.mark.parametrize("change, v0", [(dict(b=0.75), 1.0), (dict(b=0.67, e=0.31), 1.0), (dict(d=0.375), 1.0),
-                                       (dict(d=0.5625), 1.0)])
+                                       (dict(d=0.5625), 1.0), (CUSP, 1.0)])
 @pytest.mark.slow
 def test_impact_within_a_few_samples_of_touchdown_matches_reference(change, v0):
     """Impacts at 1.1, 0.75 and 0.92 ms: on the 0.1 ms grid alone the maximum loading rate was 44% and
@@ -64,10 +67,12 @@ def test_impact_within_a_few_samples_of_touchdown_matches_reference(change, v0):
     With d = 0.375 the 20% level comes 6 us after touchdown: on uniform 10 us fine samples the
     maximum loading rate was 2.3x the reference's; with d = 0.5625 the impact comes at 3.8 ms, after
     the fine window, but the 20% level inside its first 0.1 ms: the grid alone was 1.2e-4 low (both
-    found by tests/pending_properties.py)."""
+    found by tests/test_properties.py). CUSP: the interpolant of the 10 us samples does not follow
+    F past the peak, where v1 changes sign: unpolished, the impact peak was 1.1e-4 high; on a 10 us
+    save grid (which had no geometric head) the maximum loading rate was 32% high."""
     expected = ref.metrics(shoe={**ref.HARD, **change}, v0=v0, with_max_loading_rate=True)
     shoe = wj.replace(wj.Shoe.hard(), **change)
-    for save_dt in (1e-4, 5e-4):  # and independent of the save step
+    for save_dt in (1e-4, 5e-4) + ((1e-5,) if change is CUSP else ()):  # and independent of the save step
         m = wj.metrics(wj.simulate(wj.Body(), shoe, v0=v0, save_dt=save_dt))
         assert float(m.impact_peak) == pytest.approx(expected["impact_peak"], rel=1e-5), save_dt
         assert abs(float(m.impact_time) - expected["impact_time"]) < 10e-6, save_dt

@@ -103,6 +103,71 @@ def test_batch_metrics_between_far_apart_steps_match_reference():
         assert batch.metrics.max_loading_rate[row] == pytest.approx(expected["max_loading_rate"], rel=1e-4), i
 
 
+# Members of 2048 random draws (every field 0.3-3x Tables 1-2, v0 0.05-3 m/s; numpy seed 7) that
+# missed an rtol-1e-10 solve before 2026-12-16's fixes, each for a reason of its own.
+WIDE_DRAWS = {
+    # d = 0.27: the error of the first step grows like its length^(1 + d); from 1 us the batch's
+    # impact peak was 1.7e-5 and its maximum loading rate 21% off (a first step of 1 ns now).
+    "soft contact (d = 0.27)": (dict(m1=11.0358, m2=4.70761, m3=28.3745, m4=108.643, k1=9709.68, k2=12000.2,
+                                     k3=11259.1, k4=6845.58, k5=48371.1, c1=611.85, c2=1331.65, c4=2983.96),
+                                dict(a=819123.0, b=2.192, c=47132.3, d=0.273241, e=1.58484), 1.62591),
+    # take-off inside a 3.6 ms step: the root of F's Taylor series at the step's start was 2.7 ms late.
+    "take-off in a long step": (dict(m1=8.1457, m2=7.23486, m3=4.31291, m4=31.3723, k1=12982.9, k2=16753.7,
+                                     k3=6796.43, k4=23481.7, k5=24893.2, c1=276.008, c2=1524.73, c4=2625.39),
+                                dict(a=2991620.0, b=2.67289, c=18209.6, d=1.71704, e=2.96376), 2.41692),
+    # the first maximum at 50.6 ms, in a step that starts before 50 ms: not an impact peak.
+    "first maximum past 50 ms": (dict(m1=15.4087, m2=16.9677, m3=32.9663, m4=32.7732, k1=16837.1, k2=7163.32,
+                                      k3=22824.7, k4=26271.6, k5=29820.0, c1=378.406, c2=976.445, c4=2723.8),
+                                 dict(a=445874.0, b=1.8415, c=22533.5, d=1.51565, e=2.3632), 1.23813),
+    # d = 0.23, the impact at 72 us, before simulate's first 0.1 ms sample: simulate saw no impact
+    # peak (dF/dt is computed as 0 at touchdown), and its geometric head from 0.1 us put the maximum
+    # loading rate 14% low (the 20% level comes at ~30 ns).
+    "impact before the first sample": (dict(m1=3.72477, m2=10.6094, m3=37.6068, m4=136.395, k1=3305.5,
+                                            k2=3533.47, k3=21417.1, k4=23788.6, k5=17681.3, c1=729.582,
+                                            c2=1376.22, c4=1641.9),
+                                       dict(a=1384960.0, b=1.012, c=24607.7, d=0.227039, e=1.53064), 1.77638),
+    # two active maxima 1.2 N apart: the step ends around the larger were lower than around the other.
+    "two active maxima": (dict(m1=13.5778, m2=15.3517, m3=10.4391, m4=60.8827, k1=16987.9, k2=1892.9, k3=17081.3,
+                               k4=23704.2, k5=11285.3, c1=195.353, c2=1550.83, c4=4347.22),
+                          dict(a=2438060.0, b=1.50162, c=6485.16, d=2.18395, e=1.12859), 0.881703),
+}
+
+
+@pytest.mark.slow
+def test_wide_random_draws_that_failed_match_the_reference():
+    """The batch and simulate on WIDE_DRAWS against the scipy reference: every metric that exists
+    within 1e-5, times within 10 us (or, for a flat peak, where the reference's F is within 1e-6 of
+    the peak: tests/test_properties.py), and the same metrics missing. Five members, two chunks of
+    the module's one chunk shape."""
+    import reference as ref
+
+    draws = list(WIDE_DRAWS.values())
+    bodies = wj.Body(**{k: np.array([b[k] for b, _, _ in draws]) for k in wj.Body.FIELDS})
+    shoes = wj.Shoe(**{k: np.array([s[k] for _, s, _ in draws]) for k in wj.Shoe.FIELDS})
+    batch = wj.simulate_batch(bodies, shoes, np.array([v for *_, v in draws]), chunk_size=CHUNK)
+    assert np.all(batch.status == 0)
+    for row, (name, (body, shoe, v0)) in enumerate(WIDE_DRAWS.items()):
+        expected = ref.metrics(body=body, shoe=shoe, v0=v0, with_max_loading_rate=True)
+        *_, dense, ref_body, ref_shoe, area = ref.solve(body, shoe, v0)
+        force = ref._force_at(dense, ref_shoe, area)
+        single, status = _single(wj.Body(**body), wj.Shoe(**shoe), v0)
+        assert status == 0
+        for source, got in (("batch", {k: float(getattr(batch.metrics, k)[row]) for k in wj.METRIC_KEYS}),
+                            ("simulate", {k: float(getattr(single, k)) for k in wj.METRIC_KEYS})):  # fmt: skip
+            for key in ("impact_peak", "impact_time", "active_peak", "active_time", "max_loading_rate",
+                        "contact_time"):  # fmt: skip
+                if key.startswith("active") and "impact_peak" not in expected:
+                    continue  # the reference looks for an active peak only after an impact peak
+                if key not in expected:
+                    assert np.isnan(got[key]), (name, source, key, got[key])
+                elif key.endswith("_time"):
+                    peak = expected.get(key.replace("_time", "_peak"))
+                    flat = peak is not None and force(got[key]) > peak * (1 - 1e-6)
+                    assert abs(got[key] - expected[key]) < 10e-6 or flat, (name, source, key, got[key], expected[key])
+                else:
+                    assert got[key] == pytest.approx(expected[key], rel=1e-5), (name, source, key, got[key])
+
+
 @pytest.mark.slow
 def test_batch_of_one_body_at_a_list_of_velocities():
     res = wj.simulate_batch(wj.Body(), wj.Shoe.hard(), [0.4, 0.8], chunk_size=CHUNK)

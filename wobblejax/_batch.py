@@ -13,10 +13,12 @@ time, length and start state), and after the loop each is refined once with the 
 quintic Hermite interpolant and Newton polish (``_metrics``) on that step, recomputed by one Tsit5
 step:
 
-- impact peak: the first local maximum of F in a step starting within the first 50 ms.
+- impact peak: the first local maximum of F, if it lies within the first 50 ms (its time from the
+  step's cubic Hermite interpolant).
 - active peak: the largest local maximum after the first local minimum that follows the impact
   peak (after touchdown if there is none), unless F ends the window higher.
-- contact time: the first step where F returns to zero after the impact peak.
+- contact time: the first step where F returns to zero after the impact peak (refined by bisection on
+  the solution inside that step, ``_metrics._take_off``).
 - average and maximum loading rate: the 20-80% band needs the polished impact peak, known only
   after the loop, so the rise is recorded: one row (t, F, dF/dt, state) per loop iteration in a
   short record (``rows`` rows, written at the shared iteration index while any impact peak may still
@@ -25,7 +27,7 @@ step:
   run again with a longer one.
 
 ``simulate`` stays on diffrax (dense output, events, adjoints); this loop computes the same model
-with the same step and controller, so its steps follow ``simulate(..., save_dt)``'s at equal rtol.
+with the same step and controller (on the rise to the impact peak at ``RISE_RTOL`` times its rtol).
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ from ._metrics import (
     _polish_maxima,
     _refine_max,
     _state_at,
-    _takeoff_time,
+    _take_off,
 )
 from ._model import ground_force, vector_field
 from ._params import Body, Shoe
@@ -62,6 +64,12 @@ RECORD_ROWS = 64
 #: The longest record a rerun uses (a rise longer still is reported as status 2).
 MAX_RECORD_ROWS = 4096
 
+#: rtol factor of the rise to the impact peak (until it is found, or 50 ms): the maximum loading
+#: rate is dF/dt near the x^d singularity of touchdown, more sensitive to the state's error than any
+#: other metric. At rtol 1e-6 throughout, 13 of 2048 random draws (all d < 0.29) missed it by more
+#: than 1e-5 (up to 3.4e-4), 121 their average loading rate; with the rise at 1e-7, 1 (1.4e-5) and
+#: 61, for 1% more steps (benchmarks/RESULTS.md, note 17).
+RISE_RTOL = 0.1
 _CONTROLLER = diffrax.PIDController(rtol=0.0, atol=0.0)  # its defaults: safety, factormin, factormax
 _ERROR_ORDER = Tsit5().error_order(diffrax.ODETerm(vector_field))  # 5, as diffrax's controller uses
 _TERM = diffrax.ODETerm(vector_field)
@@ -89,6 +97,20 @@ def _force_and_rate(y, k, shoe, area):
     x1, _, _, _, v1, _, _, _ = y
     dx1, _, _, _, dv1, _, _, _ = k
     return jax.jvp(lambda x, v: contact_force(x, v, shoe, area), (x1, v1), (dx1, dv1))
+
+
+def _cubic_maximum(t, h, f0, f1, df0, df1):
+    """Time (s) and value (N) of the maximum of F's cubic Hermite interpolant on a step [t, t + h]
+    with dF/dt df0 > 0 >= df1 at its ends: at the one root in [0, 1] of the interpolant's quadratic
+    slope a s^2 + b s + c (c = h df0 > 0), written as 2c / (-b + sqrt(b^2 - 4ac)), stable for any
+    sign of a. The loop decides with it whether a maximum lies in the impact window and which is
+    the largest (the polish after the loop then finds it on the solution)."""
+    cubic = 2 * (f0 - f1) + h * (df0 + df1)
+    square = 3 * (f1 - f0) - h * (2 * df0 + df1)
+    a, b, c = 3 * cubic, 2 * square, h * df0
+    denominator = -b + jnp.sqrt(jnp.maximum(b * b - 4 * a * c, 0.0))
+    s = jnp.where(denominator > 0, jnp.clip(2 * c / jnp.where(denominator > 0, denominator, 1.0), 0.0, 1.0), 1.0)
+    return t + h * s, f0 + s * (c + s * (square + s * cubic))
 
 
 def _where(mask, new, old):
@@ -139,7 +161,8 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
         # diffrax.PIDController's error norm (RMS of the scaled error) and I controller, written out.
         nan = functools.reduce(jnp.logical_or, [jnp.isnan(y1[i]) for i in range(8)])
         y1_or_y0 = jnp.where(nan, y0, y1)
-        err = jnp.sqrt(sum((y_error[i] / (atol + rtol * jnp.maximum(jnp.abs(y0[i]), jnp.abs(y1_or_y0[i])))) ** 2
+        tol = jnp.where(c["imp"] | (t > IMPACT_WINDOW), rtol, RISE_RTOL * rtol)  # the rise: tighter
+        err = jnp.sqrt(sum((y_error[i] / (atol + tol * jnp.maximum(jnp.abs(y0[i]), jnp.abs(y1_or_y0[i])))) ** 2
                            for i in range(8)) / 8)  # fmt: skip
         keep = err < 1
         failed = go & jnp.isnan(err)  # a NaN state or error estimate: the solver failed (status 3)
@@ -159,13 +182,14 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
         here = dict(t=t, h=t_next - t, y=y0)
         imp_before, min_before = c["imp"], c["minimum"]
         peak = accept & (df0 > 0) & (df1 <= 0)  # a local maximum of F inside the step
-        # Impact peak: the first local maximum in a step starting within the first 50 ms.
-        new_imp = peak & ~imp_before & (t <= IMPACT_WINDOW)
+        # Impact peak: the first local maximum, if it lies within the first 50 ms.
+        t_peak, f_peak = _cubic_maximum(t, t_next - t, f0, f1, df0, df1)
+        new_imp = peak & ~imp_before & (t_peak <= IMPACT_WINDOW)
         imp = imp_before | new_imp
         # The first local minimum after it; then the active peak: the largest local maximum after that
         # minimum (after touchdown if there is no impact peak: then every maximum starts past 50 ms).
         new_min = accept & imp_before & ~min_before & (df0 < 0) & (df1 >= 0)
-        better = peak & ~new_imp & (~imp_before | min_before) & (jnp.maximum(f0, f1) > c["act"])
+        better = peak & ~new_imp & (~imp_before | min_before) & (f_peak > c["act"])
         # Take-off: F returns to zero, in a step starting after the impact peak (after touchdown if none).
         allowed = imp_before | (~imp & (c["accepted"] >= 1))
         new_off = accept & allowed & ~c["off"] & (f0 > 0) & (f1 <= 0)
@@ -180,7 +204,7 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
             it=c["it"] + 1, t=t_new, t_next=jnp.where(go, end, t_next), y=y_new, k=_where(accept, k1, k0),
             f=f_new, df=df_new, steps=c["steps"] + go, accepted=c["accepted"] + accept,
             status=jnp.where(failed, 3, c["status"]), record=record, short=short, imp=imp,
-            minimum=min_before | new_min, act=jnp.where(better, jnp.maximum(f0, f1), c["act"]),
+            minimum=min_before | new_min, act=jnp.where(better, f_peak, c["act"]),
             off=(c["off"] | new_off) & ~new_imp, imp_at=_where(new_imp, here, c["imp_at"]),
             act_at=_where(better, here, c["act_at"]), off_at=_where(new_off, here, c["off_at"]),
         )  # fmt: skip
@@ -259,8 +283,9 @@ def _features(c, body, shoe, area, status, rows):
         times, peaks = jax.vmap(lambda b: _peak_in_step(b["t"], b["h"], b["y"], body, shoe, area))(brackets)
         (impact_time, active_time), (impact_peak, active_peak) = times, peaks
         max_rate = _max_loading_rate(record, impact_peak, imp_at["t"] + imp_at["h"], body, shoe, area, rows)
-        fns = _flow_derivatives(_run(off_at["t"][None], off_at["y"][None], body, shoe, area))
-        contact_time = _takeoff_time(off_at["t"], off_at["h"], *(fn(off_at["y"]) for fn in fns[:3]))
+        step = _run(jnp.stack([off_at["t"], off_at["t"] + off_at["h"]]), jnp.stack([off_at["y"], off_at["y"]]),
+                    body, shoe, area, grf=jnp.array([1.0, 0.0]))  # the take-off's step: F > 0, then F <= 0
+        contact_time, _ = _take_off(step, step.grf, jnp.array([True, False]))
         # A maximum is the active peak only if F does not end the window higher (the metrics' argmax).
         has_act = (active_peak > f_end) & (active_peak > 0)
         return impact_time, impact_peak, active_time, active_peak, max_rate, contact_time, has_act

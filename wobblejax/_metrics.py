@@ -235,6 +235,13 @@ def _crossing(ts, f, df, ddf_at, level, allowed):
     return ts[i] + s * h, jnp.where(found, _polyval(slope, s) / h, -jnp.inf), found, i
 
 
+def _rises(f, df):
+    """Where F rises at each sample: dF/dt > 0, and at touchdown (sample 0, x1 = 0, where dF/dt is
+    computed as 0 though x^d makes it unbounded) wherever F rises to the next sample: an impact peak
+    before the first 0.1 ms sample (soft contact, d < 0.3) was missed without it."""
+    return (df > 0).at[0].set(f[1] > f[0])
+
+
 def _first(mask):
     """Index of the first True and whether there is one."""
     return jnp.argmax(mask), jnp.any(mask)
@@ -257,11 +264,12 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
     nan = jnp.nan
 
     # Impact peak: first sign change + -> - of dF/dt within the first 50 ms.
-    rising_then_falling = (df[:-1] > 0) & (df[1:] <= 0)
+    rising_then_falling = _rises(f, df)[:-1] & (df[1:] <= 0)
     rising_then_falling = jnp.concatenate([rising_then_falling, jnp.zeros(1, bool)])
     i_imp, has_imp = _first(rising_then_falling & (ts <= IMPACT_WINDOW))
     j_imp = jnp.where(f[i_imp + 1] > f[i_imp], i_imp + 1, i_imp)
     impact = _refine_max(ts, j_imp, peak_at)
+    has_imp = has_imp & (impact[0] <= IMPACT_WINDOW)  # the maximum itself, not its interval, in the window
 
     # First local minimum after the impact peak, then the largest GRF after it.
     falling_then_rising = (df[:-1] < 0) & (df[1:] >= 0)
@@ -310,8 +318,8 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
     max_rate = jnp.maximum(jnp.maximum(rate_lo, rate_hi), rate_in)
     max_rate = jnp.where(has_lo & has_hi, max_rate, nan)
 
-    # Take-off: the GRF returns to zero after the impact; refined by a 2nd-order Taylor root.
-    contact_time, took_off = _take_off(ts, f, df, ddf_at, idx > jnp.where(has_imp, i_imp, 0))
+    # Take-off: the GRF returns to zero after the impact; found on the solution (bisection).
+    contact_time, took_off = _take_off(run, f, idx > jnp.where(has_imp, i_imp, 0))
 
     if run.fine_ts is not None:
         grid = (impact_time, impact_peak, max_rate, rate_late, contact_time)
@@ -333,22 +341,43 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
     )
 
 
-def _take_off(ts, f, df, ddf_at, allowed):
-    """First return of F to zero among the allowed samples (time (s), found), by a 2nd-order Taylor root."""
+#: Halvings of a take-off's interval: its time to 2^-24 of the interval (< 1 ns for a 10 ms step).
+TAKEOFF_BISECTIONS = 24
+
+
+def _take_off(run: Run, f, allowed):
+    """First return of F to zero among the allowed samples: (time (s), found).
+
+    Found on the solution inside the interval: bisection (each trial state one Tsit5 step from the
+    sample before, ``_state_at``), then a Newton step from its last point with F > 0; near take-off F
+    is far from a polynomial (F ~ x^b as x1 -> 0, a cusp where v1 changes sign if e < 1), and the root
+    of its Taylor series at the sample was up to 13 us off on 0.1 ms samples (2.7 ms on a batch's
+    3.6 ms step). The search runs on stopped gradients; the derivative is the root's (``_implicit``)."""
+    ts = run.ts
     lands = (f[:-1] > 0) & (f[1:] <= 0)
     lands = jnp.concatenate([lands, jnp.zeros(1, bool)])
     i_off, took_off = _first(lands & allowed)
-    h_off = ts[jnp.minimum(i_off + 1, ts.shape[0] - 1)] - ts[i_off]  # samples may be unevenly spaced
-    ddf_off = ddf_at(i_off[None])[0]
-    def newton(tau, f0, df0, ddf0):
-        slope = df0 + ddf0 * tau
-        return tau - (f0 + df0 * tau + 0.5 * ddf0 * tau**2) / jnp.where(slope < 0, slope, -1.0)
+    t0 = ts[i_off]
+    h = ts[jnp.minimum(i_off + 1, ts.shape[0] - 1)] - t0  # samples may be unevenly spaced
+    force, rate = _flow_derivatives(run)[:2]
+    still = jax.lax.stop_gradient(run)
+    force_s = _flow_derivatives(still)[0]
 
-    series = (f[i_off], df[i_off], ddf_off)
-    tau0 = jnp.clip(-f[i_off] / jnp.where(df[i_off] < 0, df[i_off], -1.0), 0.0, h_off)
-    tau = _search(lambda tau, *a: jnp.clip(newton(tau, *a), 0.0, h_off), tau0, series, 4)
-    tau = _implicit(tau, newton(tau, *series) - tau, 0.0, h_off)
-    return ts[i_off] + tau, took_off
+    def halve(_, bracket):
+        lo, hi = bracket
+        mid = 0.5 * (lo + hi)
+        positive = force_s(_state_at(still, i_off, t0 + mid)) > 0
+        return jnp.where(positive, mid, lo), jnp.where(positive, hi, mid)
+
+    def newton(tau):
+        y = _state_at(run, i_off, t0 + tau)
+        f_tau, df_tau = force(y), rate(y)
+        return -f_tau / jnp.where(df_tau < 0, df_tau, -1.0)
+
+    lo, hi = jax.lax.fori_loop(0, TAKEOFF_BISECTIONS, halve, jax.lax.stop_gradient((jnp.zeros_like(h), h)))
+    tau = jax.lax.stop_gradient(jnp.clip(lo + newton(lo), lo, hi))
+    tau = _implicit(tau, newton(tau), 0.0, jax.lax.stop_gradient(h))
+    return t0 + tau, took_off
 
 
 def _fine_window(run: Run, fns, has_imp, took_off, impact_time, impact_peak, max_rate, rate_late, contact_time):
@@ -371,17 +400,20 @@ def _fine_window(run: Run, fns, has_imp, took_off, impact_time, impact_peak, max
     f, df = derivatives[0], derivatives[1]
     at = lambda k: tuple(d[jnp.clip(k, 0, n - 1)] for d in derivatives)  # noqa: E731
     peak_at = lambda k: (f[jnp.clip(k, 0, n - 1)], df[jnp.clip(k, 0, n - 1)], at(k)[2])  # noqa: E731
-    rising_then_falling = jnp.concatenate([(df[:-1] > 0) & (df[1:] <= 0), jnp.zeros(1, bool)])
+    rising_then_falling = jnp.concatenate([_rises(f, df)[:-1] & (df[1:] <= 0), jnp.zeros(1, bool)])
     i_imp, found = _first(rising_then_falling)
     j_imp = jnp.where(f[i_imp + 1] > f[i_imp], i_imp + 1, i_imp)
-    t_fine, peak_fine, *_ = _refine_max(ts, j_imp, peak_at)
+    fine = eqx.tree_at(lambda r: (r.ts, r.states), run, (ts, states))
+    # Polished on the solution: with e < 1 the damping term's |v|^e has an unbounded derivative where
+    # v1 changes sign, just after the maximum, which the interpolant does not follow (Shoe(b=0.52,
+    # e=0.5) at 1 m/s: 1.1e-4 high on 10 us samples).
+    ((t_fine, peak_fine),) = _polish_maxima(fine, fns, _refine_max(ts, j_imp, peak_at))
     inside = has_imp & found & (i_imp + 2 < n)  # the peak, with a sample after it, in the window
     impact_time, impact_peak = jnp.where(inside, t_fine, impact_time), jnp.where(inside, peak_fine, impact_peak)
-    fine = eqx.tree_at(lambda r: (r.ts, r.states), run, (ts, states))
     rising = jnp.where(inside, jnp.arange(n) < j_imp, True)  # an impact after the window: all still rise
     rate, has_lo, has_hi = _band_rate(fine, fns, f, df, at, impact_peak, rising)
     rate = jnp.where(inside & has_hi, rate, jnp.maximum(rate, rate_late))
-    t_off, off_fine = _take_off(ts, f, df, lambda k: at(k)[2], jnp.arange(n) > i_imp)
+    t_off, off_fine = _take_off(fine, f, jnp.arange(n) > i_imp)
     contact_time = jnp.where(inside & took_off & off_fine, t_off, contact_time)
     return impact_time, impact_peak, jnp.where(has_imp & has_lo, rate, max_rate), contact_time
 
@@ -445,15 +477,3 @@ def metrics(run: Run) -> Metrics:
 
     out = _programs.run("metrics", build, leaves, tree=str(treedef))
     return Metrics(**{name: jnp.asarray(value) for name, value in out.items()})
-
-
-def _takeoff_time(t0, h, f, df, ddf):
-    """Where F returns to zero in the sample interval [t0, t0 + h] (s), from F, dF/dt and d2F/dt2 at
-    t0: the root of the 2nd-order Taylor polynomial, by Newton (unrolled), kept inside the interval
-    (``_metrics_one``'s take-off refinement, for the batch integrator's interval)."""
-    tau = jnp.clip(-f / jnp.where(df < 0, df, -1.0), 0.0, h)
-    for _ in range(4):
-        val = f + df * tau + 0.5 * ddf * tau**2
-        slope = df + ddf * tau
-        tau = jnp.clip(tau - val / jnp.where(slope < 0, slope, -1.0), 0.0, h)
-    return t0 + tau

@@ -51,17 +51,21 @@ from ._names import MAX_SAVES as MAX_SAVES  # noqa: E402
 #: First solver step (s). At touchdown x1 = 0, where the contact law's x^d (d < 1) has an unbounded
 #: derivative: diffrax's initial-step heuristic sees F = 0 there and starts with 0.2-1.6 ms, and
 #: the error estimate of a step across that singular start understates its error (the impact peak
-#: was 2e-5 off at rtol 1e-6). From 1 us the controller resolves the start in ~3 more steps (it
-#: grows a step at most 10x), and the error estimate holds again (benchmarks/RESULTS.md, note 14).
-INITIAL_STEP = 1e-6
+#: was 2e-5 off at rtol 1e-6). The first step's error grows like its length^(1 + d): from 1 us, a
+#: soft contact (d of 0.23-0.3, 0.3x Table 2) still put impact peaks 1.7e-5 and maximum loading
+#: rates up to 29% off (54 and 85 of 2048 random draws); from 1 ns, 1 and 12 (at most 3.4e-4,
+#: all with d < 0.29), for ~3 more steps (the controller grows a step at most 10x per step).
+INITIAL_STEP = 1e-9
 #: ``simulate`` also saves the first FINE_WINDOW s of contact every FINE_DT s (``Run.fine_ts``), for
 #: the metrics of an impact within a few 0.1 ms samples of touchdown (``_metrics._fine_window``):
 #: 10 us kept them within 1.5e-7 of a tight solve where 0.1 ms missed by 76%.
 FINE_WINDOW = 2e-3
 FINE_DT = 1e-5
 #: ... and FINE_HEAD more in the first of those intervals, geometrically from FINE_FIRST of it: with d < 1
-#: the rise ``x^d`` is singular at touchdown (d = 0.375 at 1 m/s reaches 20% of the impact peak at 6 us).
-FINE_FIRST, FINE_HEAD = 1e-2, 48
+#: the rise ``x^d`` is singular at touchdown (d = 0.375 at 1 m/s reaches 20% of the impact peak at 6 us;
+#: d = 0.23 with the impact at 36 us reaches it at ~30 ns, where a head from 0.1 us put the maximum
+#: loading rate 14-32% low): from 1 ns, 24 a decade.
+FINE_FIRST, FINE_HEAD = 1e-4, 96
 
 
 class Run(eqx.Module):
@@ -120,9 +124,11 @@ def _check_scalar(name, value, unit, *, positive=False, nonnegative=False):
         raise ValueError(f"{name} must be {want}{' ' + unit if unit else ''}, got {float(arr[bad][0]):g}")
 
 
-def fine_count(t1: float, save_dt: float) -> int:
-    """How many uniform fine samples ``simulate`` adds over its first FINE_WINDOW s (0 on a grid that fine)."""
-    return int(round(min(FINE_WINDOW, float(t1)) / FINE_DT)) + 1 if save_dt > FINE_DT else 0
+def fine_count(t1: float) -> int:
+    """How many uniform fine samples ``simulate`` adds over its first FINE_WINDOW s: on every grid, so
+    that the head of geometric samples is there too (on a 10 us grid without it the maximum loading
+    rate of ``Shoe(b=0.52, e=0.5)`` at 1 m/s was 32% high)."""
+    return int(round(min(FINE_WINDOW, float(t1)) / FINE_DT)) + 1
 
 
 @eqx.filter_jit
@@ -270,7 +276,7 @@ def simulate(
         n_save=n_save,
         max_steps=max_steps,
         adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
-        n_fine=fine_count(t1, save_dt),
+        n_fine=fine_count(t1),
     )
     if not throw:
         return run

@@ -117,7 +117,7 @@ def _chunk(members, area, rtol, atol, *, t1: float, save_dt: float, max_steps: i
         run = _solve(
             body, shoe, y0, area, t1, rtol, atol, n_save=2 if ts is None else len(ts),
             max_steps=max_steps, adjoint=diffrax.RecursiveCheckpointAdjoint(), ts=ts,
-            save_steps=ts is None, n_fine=0 if ts is None else fine_count(t1, save_dt),
+            save_steps=ts is None, n_fine=0 if ts is None else fine_count(t1),
         )  # fmt: skip
         return _metrics_one(run, polish=ts is None), run.status, run.num_steps
 

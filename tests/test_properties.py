@@ -4,6 +4,14 @@ Ranges: every Body and Shoe field 0.3x-3x its Table 1 / Table 2 (hard shoe) valu
 b, d, e at most 4, their valid range), v0 0.05-3 m/s.
 Each example draws a batch of members, so that the compiled shapes (a vmapped simulate of 4, a
 batch chunk of 4) are compiled once for the whole test.
+
+The time of a maximum is only as well defined as the maximum is sharp: an error e in dF/dt moves
+it by e / |F''|, and on 2048 random draws at these ranges 235 active peaks (F'' down to -5e4 N/s^2)
+put the batch (rtol 1e-6) more than 10 us from an rtol-1e-10 solve, 36 still at rtol 1e-7, while
+their values agreed within 1e-5. So a peak time meets the contract within 10 us, or where F on
+simulate's solution at the batch's time is within 1e-6 of the peak (a flat peak; F'' from
+simulate's 0.1 ms samples). The average loading rate is impact peak / impact time in both (checked
+to 1e-12), so it follows those two.
 """
 
 import jax
@@ -21,7 +29,9 @@ BASE = {n: float(getattr(BODY, n)) for n in wj.Body.FIELDS} | {n: float(getattr(
 FLAGS = {"impact_peak": "has_impact_peak", "impact_time": "has_impact_peak", "loading_rate": "has_impact_peak",
          "max_loading_rate": "has_impact_peak", "active_peak": "has_active_peak", "active_time": "has_active_peak",
          "contact_time": "took_off"}  # fmt: skip
-TIMES = ("impact_time", "active_time", "contact_time")
+PEAK_OF = {"impact_time": "impact_peak", "active_time": "active_peak"}
+#: A flat peak's time: F there within this fraction of the peak.
+FLAT = 1e-6
 
 # Scales of each field; the contact law's exponents b, d, e are valid up to 4 (so b stops at 2.9x).
 member = st.tuples(*[st.floats(0.3, min(3.0, 4.0 / BASE[n]) if n in "bde" else 3.0) for n in NAMES],
@@ -37,6 +47,13 @@ def _simulate_all(values, v0):
         return run.grf, run.status, wj.metrics(run)
 
     return jax.vmap(one)(values, v0)
+
+
+def _drop(grf, t, peak_time, peak):
+    """Relative drop of F from a peak at peak_time (s) at time t, from F'' of the 0.1 ms samples."""
+    k = int(round(peak_time / 1e-4))
+    curvature = (grf[k + 1] - 2 * grf[k] + grf[k - 1]) / 1e-4**2
+    return 0.5 * abs(curvature) * (t - peak_time) ** 2 / peak
 
 
 def _bounced(m, k) -> bool:
@@ -74,7 +91,14 @@ def test_every_member_is_sound_and_simulate_equals_the_batch(draws):
             a, b = float(getattr(m, name)[k]), float(getattr(batch.metrics, name)[k])
             if np.isnan(a) or np.isnan(b):
                 assert np.isnan(a) and np.isnan(b), (name, a, b, where)
-            elif name in TIMES:
+            elif name == "contact_time":
                 assert abs(a - b) < 10e-6, (name, a, b, where)
+            elif name in PEAK_OF:
+                peak = float(getattr(m, PEAK_OF[name])[k])
+                assert abs(a - b) < 10e-6 or _drop(grf[k], b, a, peak) < FLAT, (name, a, b, where)
+            elif name == "loading_rate":
+                for res in (m, batch.metrics):
+                    ratio = float(res.impact_peak[k]) / float(res.impact_time[k])
+                    assert float(res.loading_rate[k]) == pytest.approx(ratio, rel=1e-12), where
             else:
                 assert a == pytest.approx(b, rel=1e-5), (name, a, b, where)
