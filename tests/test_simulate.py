@@ -67,7 +67,7 @@ def test_impact_within_a_few_samples_of_touchdown_matches_reference(change, v0):
     With d = 0.375 the 20% level comes 6 us after touchdown: on uniform 10 us fine samples the
     maximum loading rate was 2.3x the reference's; with d = 0.5625 the impact comes at 3.8 ms, after
     the fine window, but the 20% level inside its first 0.1 ms: the grid alone was 1.2e-4 low (both
-    found by tests/test_properties.py). CUSP: the interpolant of the 10 us samples does not follow
+    found by tests/pending_properties.py). CUSP: the interpolant of the 10 us samples does not follow
     F past the peak, where v1 changes sign: unpolished, the impact peak was 1.1e-4 high; on a 10 us
     save grid (which had no geometric head) the maximum loading rate was 32% high."""
     expected = ref.metrics(shoe={**ref.HARD, **change}, v0=v0, with_max_loading_rate=True)

@@ -137,7 +137,7 @@ WIDE_DRAWS = {
 def test_wide_random_draws_that_failed_match_the_reference():
     """The batch and simulate on WIDE_DRAWS against the scipy reference: every metric that exists
     within 1e-5, times within 10 us (or, for a flat peak, where the reference's F is within 1e-6 of
-    the peak: tests/test_properties.py), and the same metrics missing. Five members, two chunks of
+    the peak: tests/pending_properties.py), and the same metrics missing. Five members, two chunks of
     the module's one chunk shape."""
     import reference as ref
 
