@@ -67,7 +67,7 @@ def test_impact_within_a_few_samples_of_touchdown_matches_reference(change, v0):
     With d = 0.375 the 20% level comes 6 us after touchdown: on uniform 10 us fine samples the
     maximum loading rate was 2.3x the reference's; with d = 0.5625 the impact comes at 3.8 ms, after
     the fine window, but the 20% level inside its first 0.1 ms: the grid alone was 1.2e-4 low (both
-    found by tests/pending_properties.py). CUSP: the interpolant of the 10 us samples does not follow
+    found by tests/test_properties.py). CUSP: the interpolant of the 10 us samples does not follow
     F past the peak, where v1 changes sign: unpolished, the impact peak was 1.1e-4 high; on a 10 us
     save grid (which had no geometric head) the maximum loading rate was 32% high."""
     expected = ref.metrics(shoe={**ref.HARD, **change}, v0=v0, with_max_loading_rate=True)
@@ -80,6 +80,34 @@ def test_impact_within_a_few_samples_of_touchdown_matches_reference(change, v0):
         if save_dt == 1e-4 and "contact_time" in expected:  # the contact time (2.3 and 1.6 ms) is refined on the samples: save-step bound
             assert abs(float(m.contact_time) - expected["contact_time"]) < 10e-6, save_dt
         np.testing.assert_allclose(m.loading_rate, expected["impact_peak"] / expected["impact_time"], rtol=2e-5)
+
+
+#: m1, m2 at 0.3x Table 1 on a soft-rising shoe: the foot leaves the ground at 0.92 ms and lands
+#: again 72 us later, between the 0.9 and 1.0 ms samples (found by tests/test_properties.py).
+FLIGHT = (dict(m1=1.9090905228882102, m2=1.8, m3=36.156636601204184, m4=59.557360072193376, k1=9963.28765999544,
+               k2=6600.0, k3=12003.556204895944, k4=14578.200792742273, k5=26240.761426936093,
+               c1=720.5853048676867, c2=1484.7346970250537, c4=1192.5525643492542),
+          dict(a=410129.72387625324, b=0.5287578576678859, c=60000.0, d=0.225, e=0.990823777765802), 0.9871644336793508)
+
+
+def test_a_flight_between_grid_samples_is_found():
+    """The take-off of a 72 us flight inside the first 2 ms, where no 0.1 ms sample is airborne: on
+    the grid alone simulate saw no take-off; the batch's steps saw it. Reference: the first zero of
+    the scipy solution's GRF on 1 us samples, by brentq."""
+    from scipy.optimize import brentq
+
+    body, shoe, v0 = FLIGHT
+    *_, dense, ref_body, ref_shoe, area = ref.solve(body, shoe, v0, t1=0.002)
+    force = ref._force_at(dense, ref_shoe, area)
+    ts = np.arange(1e-4, 2e-3, 1e-6)  # after the impact peak (44 us)
+    f = np.array([force(t) for t in ts])
+    k = int(np.argmax((f[:-1] > 0) & (f[1:] <= 0)))
+    assert f[k] > 0 and f[k + 1] <= 0
+    expected = brentq(lambda t: force(t) - 1e-9, ts[k], ts[k + 1], xtol=1e-14)
+    assert 0.9e-3 < expected < 1.0e-3  # between two grid samples, with F > 0 at both
+    m = wj.metrics(wj.simulate(wj.Body(**body), wj.Shoe(**shoe), v0=v0))
+    assert bool(m.took_off)
+    assert abs(float(m.contact_time) - expected) < 10e-9
 
 
 def test_peaks_do_not_depend_on_save_step():

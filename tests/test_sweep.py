@@ -130,6 +130,20 @@ WIDE_DRAWS = {
     "two active maxima": (dict(m1=13.5778, m2=15.3517, m3=10.4391, m4=60.8827, k1=16987.9, k2=1892.9, k3=17081.3,
                                k4=23704.2, k5=11285.3, c1=195.353, c2=1550.83, c4=4347.22),
                           dict(a=2438060.0, b=1.50162, c=6485.16, d=2.18395, e=1.12859), 0.881703),
+    # b = 0.51, e = 1.81: sign(v)|v|^e has an unbounded derivative where v1 changes sign, at the
+    # impact peak; Newton on F's Taylor series in the batch's 3.7 us step went 1.9 us astray and
+    # reported a peak 2.1e-5 above the maximum (found by the property test in a fresh clone).
+    "a peak where v1 changes sign": (dict(m1=2.4984375, m2=4.5, m3=12.58, m4=50.34, k1=6e3, k2=6e3, k3=10e3,
+                                          k4=10e3, k5=18e3, c1=450.0, c2=1300.0, c4=1900.0),
+                                     dict(a=578125.0, b=0.512109375, c=50000.0, d=0.57421875, e=1.8125), 2.3125),
+    # e = 0.69, the impact at 3 ms: simulate's interpolant of the 0.1 ms grid missed the cusp (2.5e-5).
+    "a cusp on the grid": (dict(m1=8.00102, m2=10.4347, m3=15.8181, m4=48.7105, k1=15919.8, k2=5369.5,
+                                k3=9380.62, k4=7750.48, k5=37892.8, c1=789.559, c2=1279.68, c4=918.166),
+                           dict(a=2329740.0, b=1.03626, c=32531.9, d=1.13203, e=0.694523), 0.1353),
+    # b = 0.65: a sharp active peak at 1 ms, after the fine window's impact: simulate's grid 1.9e-5 low.
+    "a sharp active peak": (dict(m1=12.4329, m2=3.8359, m3=28.7518, m4=73.5441, k1=14807.8, k2=13632.6,
+                                 k3=26245.4, k4=14946.2, k5=46407.8, c1=508.947, c2=211.01, c4=5117.12),
+                            dict(a=1226440.0, b=0.650435, c=46107.1, d=0.469661, e=2.46089), 2.88138),
 }
 
 
@@ -137,7 +151,7 @@ WIDE_DRAWS = {
 def test_wide_random_draws_that_failed_match_the_reference():
     """The batch and simulate on WIDE_DRAWS against the scipy reference: every metric that exists
     within 1e-5, times within 10 us (or, for a flat peak, where the reference's F is within 1e-6 of
-    the peak: tests/pending_properties.py), and the same metrics missing. Five members, two chunks of
+    the peak: tests/test_properties.py), and the same metrics missing. Eight members, two chunks of
     the module's one chunk shape."""
     import reference as ref
 
@@ -154,9 +168,11 @@ def test_wide_random_draws_that_failed_match_the_reference():
         assert status == 0
         for source, got in (("batch", {k: float(getattr(batch.metrics, k)[row]) for k in wj.METRIC_KEYS}),
                             ("simulate", {k: float(getattr(single, k)) for k in wj.METRIC_KEYS})):  # fmt: skip
+            # A take-off before the "active peak": that is a second touchdown, not in the contract (README).
+            lands_again = expected.get("contact_time", np.inf) < expected.get("active_time", -np.inf)
             for key in ("impact_peak", "impact_time", "active_peak", "active_time", "max_loading_rate",
                         "contact_time"):  # fmt: skip
-                if key.startswith("active") and "impact_peak" not in expected:
+                if key.startswith("active") and ("impact_peak" not in expected or lands_again):
                     continue  # the reference looks for an active peak only after an impact peak
                 if key not in expected:
                     assert np.isnan(got[key]), (name, source, key, got[key])

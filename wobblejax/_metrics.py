@@ -201,12 +201,53 @@ def _polish(run: Run, fns, i, t_est, target, order: int):
     return t_est + tau, taylor(0, tau), taylor(1, tau)
 
 
+#: Halvings of a maximum's or a take-off's interval: its time to 2^-24 of the interval (< 1 ns for a 10 ms step).
+BISECTIONS = 24
+
+
 def _polish_maxima(run: Run, fns, *found):
-    """Polish maxima of F found by ``_refine_max`` (time, value, interval, bracketed) in one vmapped
-    call (one traced copy of the step: compile time); a maximum its interval did not bracket keeps
-    the interpolant's (time, value). Returns [(time, value), ...]."""
+    """Maxima of F found by ``_refine_max`` (time, value, interval, bracketed), finished on the
+    solution in one vmapped call (one traced copy of the step: compile time); a maximum its interval
+    did not bracket keeps the interpolant's (time, value). Returns [(time, value), ...].
+
+    Bisection on the sign of dF/dt inside the interval (each trial state one Tsit5 step from its
+    start, ``_state_at``), F at the state found: near a peak F is far from a polynomial where the
+    damping term's sign(v)|v|^e (e < 2) has an unbounded derivative as v1 changes sign, and a Newton
+    step on F's Taylor series there went 1.9 us astray and reported a value 2.1e-5 above the maximum
+    (b = 0.51, e = 1.81 at 2.3 m/s, a 3.7 us step). The search runs on stopped gradients; the time's
+    derivative is the root's (``_implicit``)."""
     t, f, i, bracketed = (jnp.stack(column) for column in zip(*found, strict=True))
-    polished_t, polished_f, _ = jax.vmap(lambda i, t: _polish(run, fns, i, t, 0.0, order=1))(i, t)
+    force, rate, curvature = fns[:3]
+    still = jax.lax.stop_gradient(run)
+    rate_s, curvature_s = _flow_derivatives(still)[1:3]
+
+    def one(i):
+        t0 = run.ts[i]
+        h = run.ts[i + 1] - t0
+
+        def halve(_, bracket):
+            lo, hi = bracket
+            mid = 0.5 * (lo + hi)
+            rising = rate_s(_state_at(still, i, t0 + mid)) > 0
+            return jnp.where(rising, mid, lo), jnp.where(rising, hi, mid)
+
+        def newton(tau, run, rate, curvature):  # a Newton step on dF/dt = 0 at the solution
+            y = _state_at(run, i, t0 + tau)
+            bend = jax.lax.stop_gradient(curvature(y))
+            return -rate(y) / jnp.where(bend < 0, bend, -1.0), y
+
+        lo, hi = jax.lax.fori_loop(0, BISECTIONS, halve, jax.lax.stop_gradient((jnp.zeros_like(h), h)))
+        # One Newton step from the bracket's middle, kept inside it: the time to rounding, not to
+        # the bracket's width (which a one-ulp difference in a trial's sign could shift).
+        mid = 0.5 * (lo + hi)
+        tau = jnp.clip(mid + newton(mid, still, rate_s, curvature_s)[0], lo, hi)
+        # The root's derivative is -(d rate) / curvature (rate = 0 there): the curvature's own
+        # derivative is not needed, and not differentiating it keeps the gradient programs small.
+        correction, y = newton(tau, run, rate, curvature)
+        tau = _implicit(tau, correction, 0.0, jax.lax.stop_gradient(h))
+        return t0 + tau, force(y)  # dF/dt = 0 there: the time's derivative does not move F
+
+    polished_t, polished_f = jax.vmap(one)(i)
     times, values = jnp.where(bracketed, polished_t, t), jnp.where(bracketed, polished_f, f)
     return list(zip(times, values, strict=True))
 
@@ -248,10 +289,10 @@ def _first(mask):
 
 
 def _metrics_one(run: Run, polish: bool = False) -> Metrics:
-    """Metrics of one run. ``polish`` (static): finish every feature on the solution (``_polish``),
-    for samples far apart (the batch path saves at the solver's steps); on a save grid (0.1 ms in
-    ``simulate``) the interpolant is already accurate, and the polish would make gradients through
-    the metrics compile 1.6x longer."""
+    """Metrics of one run. The maxima are finished on the solution (``_polish_maxima``); ``polish``
+    (static) also finishes the loading band's edges and its interior maximum (``_polish``), for
+    samples far apart (the batch path saves at the solver's steps); on a save grid (0.1 ms in
+    ``simulate``) the interpolant is accurate there (and the fine window covers an early impact)."""
     ts = run.ts
     fns = _flow_derivatives(run)
     d1 = fns[1]
@@ -280,8 +321,10 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
     last = jnp.argmax(ts >= ts[-1])  # the end of the window (rows after it may repeat it)
     has_act = (j_act < last) & (start < ts.shape[0]) & (j_act > 0) & (f[j_act] > 0)  # a GRF of 0 has no peak
     active = _refine_max(ts, j_act, peak_at)
-    if polish:
-        impact, active = _polish_maxima(run, fns, impact, active)
+    # Both maxima finished on the solution, on any save grid: with e < 1 (a cusp where v1 changes
+    # sign) or a sharp maximum the 0.1 ms grid's interpolant was 2-2.5e-5 off (an impact peak at
+    # 3 ms with e = 0.7; an active peak at 1 ms with b = 0.65).
+    impact, active = _polish_maxima(run, fns, impact, active)
     (impact_time, impact_peak, *_), (active_time, active_peak, *_) = impact, active
 
     # Loading rates up to the impact peak. The largest dF/dt over the 20-80% band is the largest of:
@@ -323,7 +366,7 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
 
     if run.fine_ts is not None:
         grid = (impact_time, impact_peak, max_rate, rate_late, contact_time)
-        impact_time, impact_peak, max_rate, contact_time = _fine_window(run, fns, has_imp, took_off, *grid)
+        impact_time, impact_peak, max_rate, contact_time, took_off = _fine_window(run, fns, has_imp, took_off, *grid)
 
     ok = run.status == 0
     has_imp, has_act, took_off = has_imp & ok, has_act & ok, took_off & ok
@@ -339,10 +382,6 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
         has_active_peak=has_act,
         took_off=took_off,
     )
-
-
-#: Halvings of a take-off's interval: its time to 2^-24 of the interval (< 1 ns for a 10 ms step).
-TAKEOFF_BISECTIONS = 24
 
 
 def _take_off(run: Run, f, allowed):
@@ -374,16 +413,16 @@ def _take_off(run: Run, f, allowed):
         f_tau, df_tau = force(y), rate(y)
         return -f_tau / jnp.where(df_tau < 0, df_tau, -1.0)
 
-    lo, hi = jax.lax.fori_loop(0, TAKEOFF_BISECTIONS, halve, jax.lax.stop_gradient((jnp.zeros_like(h), h)))
+    lo, hi = jax.lax.fori_loop(0, BISECTIONS, halve, jax.lax.stop_gradient((jnp.zeros_like(h), h)))
     tau = jax.lax.stop_gradient(jnp.clip(lo + newton(lo), lo, hi))
     tau = _implicit(tau, newton(tau), 0.0, jax.lax.stop_gradient(h))
     return t0 + tau, took_off
 
 
 def _fine_window(run: Run, fns, has_imp, took_off, impact_time, impact_peak, max_rate, rate_late, contact_time):
-    """The impact peak, its time, the maximum loading rate and the contact time again on
-    ``run.fine_ts`` (``simulate`` saves the first 2 ms of contact there, ``FINE_DT`` apart), where
-    they lie inside that window.
+    """The impact peak, its time, the maximum loading rate and the contact time (and whether the
+    foot took off) again on ``run.fine_ts`` (``simulate`` saves the first 2 ms of contact there,
+    ``FINE_DT`` apart), where they lie inside that window.
 
     When the impact comes within a few samples of touchdown the grid's interpolant cannot follow the
     rise (``x^d``, d < 1, has unbounded derivatives at touchdown): with the impact at 0.75 ms the
@@ -413,9 +452,12 @@ def _fine_window(run: Run, fns, has_imp, took_off, impact_time, impact_peak, max
     rising = jnp.where(inside, jnp.arange(n) < j_imp, True)  # an impact after the window: all still rise
     rate, has_lo, has_hi = _band_rate(fine, fns, f, df, at, impact_peak, rising)
     rate = jnp.where(inside & has_hi, rate, jnp.maximum(rate, rate_late))
+    # A take-off in the window is the first, whether the grid saw it or not: a flight of 72 us
+    # between the 0.9 and 1.0 ms samples (m1, m2 at 0.3x Table 1) was missed on the grid.
     t_off, off_fine = _take_off(fine, f, jnp.arange(n) > i_imp)
-    contact_time = jnp.where(inside & took_off & off_fine, t_off, contact_time)
-    return impact_time, impact_peak, jnp.where(has_imp & has_lo, rate, max_rate), contact_time
+    off_fine = inside & off_fine
+    contact_time = jnp.where(off_fine, t_off, contact_time)
+    return impact_time, impact_peak, jnp.where(has_imp & has_lo, rate, max_rate), contact_time, took_off | off_fine
 
 
 def _band_rate(run: Run, fns, f, df, at, impact_peak, rising):

@@ -9,18 +9,44 @@ The time of a maximum is only as well defined as the maximum is sharp: an error 
 it by e / |F''|, and on 2048 random draws at these ranges 235 active peaks (F'' down to -5e4 N/s^2)
 put the batch (rtol 1e-6) more than 10 us from an rtol-1e-10 solve, 36 still at rtol 1e-7, while
 their values agreed within 1e-5. So a peak time meets the contract within 10 us, or where F on
-simulate's solution at the batch's time is within 1e-6 of the peak (a flat peak; F'' from
-simulate's 0.1 ms samples). The average loading rate is impact peak / impact time in both (checked
-to 1e-12), so it follows those two.
+simulate's solution at the batch's time is within 1e-6 of the peak (a flat peak, or two maxima of
+nearly one height; F from a cubic spline of simulate's 0.1 ms samples). The average loading rate
+is impact peak / impact time in both (checked to 1e-12), so it follows those two.
+
+The batch runs at simulate's rtol (1e-7): the contract is that the two paths find the same metrics
+on the same solution. At the batch's own default (rtol 1e-6, chosen for speed) the solution itself
+differs more: on the 2048 draws 3 members had a metric 1.0-2.0e-5 off an rtol-1e-10 solve (two
+active peaks near 0.2 s and a maximum loading rate: the global error), none at 1e-7 (README, Accuracy).
+Outside the contract, as maxima that barely exist: a GRF that chatters (+-0.5 N, 3 us period) where
+v1 passes zero slowly with e < 1, and a flight of ~15 us that the batch's steps pass over (1 member
+each of the 2048: simulate and the batch disagree on whether that active peak, that take-off, exists).
+
+Hypothesis also draws, now and then, literal constants of the local modules imported so far; which
+those are depended on the tests a pytest-xdist worker ran before this one, and so did the draws (a
+fresh clone's run found a member this machine's had not). Every module of the package and of the
+tests is imported first, so that the draws are the same on every run, of the suite or of this file.
 """
+
+import importlib
+import pkgutil
+from pathlib import Path
 
 import jax
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from scipy.interpolate import CubicSpline
 
 import wobblejax as wj
+from wobblejax._names import DEFAULT_RTOL
+
+# The same local modules whichever tests ran, or were collected, before: the package's and the tests'.
+for _module in pkgutil.walk_packages(wj.__path__, "wobblejax."):
+    importlib.import_module(_module.name)
+for _path in sorted(Path(__file__).parent.glob("*.py")):
+    if _path.stem not in ("conftest", Path(__file__).stem):
+        importlib.import_module(_path.stem)
 
 MEMBERS = 4
 BODY, SHOE = wj.Body(), wj.Shoe.hard()
@@ -49,16 +75,21 @@ def _simulate_all(values, v0):
     return jax.vmap(one)(values, v0)
 
 
-def _drop(grf, t, peak_time, peak):
-    """Relative drop of F from a peak at peak_time (s) at time t, from F'' of the 0.1 ms samples."""
-    k = int(round(peak_time / 1e-4))
-    curvature = (grf[k + 1] - 2 * grf[k] + grf[k - 1]) / 1e-4**2
-    return 0.5 * abs(curvature) * (t - peak_time) ** 2 / peak
+def _drop(grf, t, peak):
+    """Relative drop of simulate's F below a peak at time t (s), F by a cubic spline of its 0.1 ms samples."""
+    return (peak - float(CubicSpline(np.arange(grf.shape[0]) * 1e-4, grf)(t))) / peak
 
 
-def _bounced(m, k) -> bool:
-    """The GRF returned to zero before the active peak: that "active peak" is a second touchdown."""
-    return bool(m.took_off[k]) and bool(m.has_active_peak[k]) and float(m.contact_time[k]) < float(m.active_time[k])
+def _outside(m, grf, k, batch) -> bool:
+    """Whether the foot lands again after a take-off that simulate or the batch found: the active
+    peak may then be a second touchdown, and a flight shorter than a sample or a step is seen by one
+    path and not the other (README, Accuracy): the active peak and the contact time are not compared."""
+    for res in (m, batch):
+        if bool(res.took_off[k]):
+            after = int(np.ceil(float(res.contact_time[k]) / 1e-4)) + 1
+            if np.any(grf[after:] > 0):
+                return True
+    return False
 
 
 @pytest.mark.slow
@@ -72,7 +103,8 @@ def test_every_member_is_sound_and_simulate_equals_the_batch(draws):
     grf, status = np.asarray(grf), np.asarray(status)
     cols = {n: values[:, i] for i, n in enumerate(NAMES)}
     batch = wj.simulate_batch(wj.Body(**{n: cols[n] for n in wj.Body.FIELDS}),
-                              wj.Shoe(**{n: cols[n] for n in wj.Shoe.FIELDS}), v0, chunk_size=MEMBERS)  # fmt: skip
+                              wj.Shoe(**{n: cols[n] for n in wj.Shoe.FIELDS}), v0, chunk_size=MEMBERS,
+                              rtol=DEFAULT_RTOL)  # simulate's rtol: the same solution, found two ways  # fmt: skip
     np.testing.assert_array_equal(batch.status, status)
     assert set(status.tolist()) <= {0, 2}, status  # valid inputs: ok, or the step limit
     for k in range(MEMBERS):
@@ -86,7 +118,7 @@ def test_every_member_is_sound_and_simulate_equals_the_batch(draws):
                 assert not np.isinf(value), (name, where)
                 assert np.isnan(value) != has, (name, value, has, where)
         for name in FLAGS:
-            if name.startswith("active") and _bounced(m, k):
+            if (name.startswith("active") or name == "contact_time") and _outside(m, grf[k], k, batch.metrics):
                 continue  # a second touchdown after a flight phase: not part of the contract (README)
             a, b = float(getattr(m, name)[k]), float(getattr(batch.metrics, name)[k])
             if np.isnan(a) or np.isnan(b):
@@ -95,7 +127,7 @@ def test_every_member_is_sound_and_simulate_equals_the_batch(draws):
                 assert abs(a - b) < 10e-6, (name, a, b, where)
             elif name in PEAK_OF:
                 peak = float(getattr(m, PEAK_OF[name])[k])
-                assert abs(a - b) < 10e-6 or _drop(grf[k], b, a, peak) < FLAT, (name, a, b, where)
+                assert abs(a - b) < 10e-6 or _drop(grf[k], b, peak) < FLAT, (name, a, b, where)
             elif name == "loading_rate":
                 for res in (m, batch.metrics):
                     ratio = float(res.impact_peak[k]) / float(res.impact_time[k])
