@@ -174,8 +174,8 @@ def _state_at(run: Run, i, t):
 def _polish(run: Run, fns, i, t_est, target, order: int):
     """Polish a feature found on the interpolant of samples [i, i+1] near t_est (s).
 
-    Solves ``d^order F / dt^order = target`` (order 1, target 0: a maximum of F; order 0: where F
-    crosses a level; order 2, target 0: a maximum of dF/dt) by Newton on the Taylor series of F
+    Solves ``d^order F / dt^order = target`` (order 0: where F crosses a level; order 2, target 0:
+    a maximum of dF/dt; the maxima of F: ``_polish_maxima``) by Newton on the Taylor series of F
     about t_est, built from the exact derivatives of F at the state one Tsit5 step from sample i:
     up to order + 1 (the interpolant's maximum is microseconds off, so the next term is negligible),
     and up to the third for a crossing, whose slope there is the result and whose estimate can be
@@ -211,11 +211,11 @@ def _polish_maxima(run: Run, fns, *found):
     did not bracket keeps the interpolant's (time, value). Returns [(time, value), ...].
 
     Bisection on the sign of dF/dt inside the interval (each trial state one Tsit5 step from its
-    start, ``_state_at``), F at the state found: near a peak F is far from a polynomial where the
-    damping term's sign(v)|v|^e (e < 2) has an unbounded derivative as v1 changes sign, and a Newton
-    step on F's Taylor series there went 1.9 us astray and reported a value 2.1e-5 above the maximum
-    (b = 0.51, e = 1.81 at 2.3 m/s, a 3.7 us step). The search runs on stopped gradients; the time's
-    derivative is the root's (``_implicit``)."""
+    start, ``_state_at``), one Newton step inside the bracket, F at the state found: near a peak F
+    is far from a polynomial where the damping term's sign(v)|v|^e (e < 2) has an unbounded
+    derivative as v1 changes sign, and Newton on F's Taylor series there went 1.9 us astray and
+    reported a value 2.1e-5 above the maximum (b = 0.51, e = 1.81 at 2.3 m/s, a 3.7 us step). The
+    search runs on stopped gradients; the time's derivative is the root's (``_implicit``)."""
     t, f, i, bracketed = (jnp.stack(column) for column in zip(*found, strict=True))
     force, rate, curvature = fns[:3]
     still = jax.lax.stop_gradient(run)
@@ -498,12 +498,12 @@ def _metrics_jit(run: Run) -> Metrics:
 def metrics(run: Run) -> Metrics:
     """Impact and active peaks, their times, loading rates and contact time of a Run (batched too).
 
-    Peaks are refined between saved samples with a quintic Hermite interpolant built from the exact
-    time derivatives of the GRF along the vector field, and are differentiable; an impact within the
-    first 2 ms is located on ``run.fine_ts`` (10 us apart), so peaks, their times and the maximum
-    loading rate do not depend on the save step. (Batches saved at the solver's steps, far apart,
-    also polish each feature on the solution itself: ``simulate_batch``.) A feature that does not
-    exist is NaN, with its flag False.
+    Features are located between saved samples with a quintic Hermite interpolant built from the
+    exact time derivatives of the GRF along the vector field; peaks and the take-off are then found
+    on the solution itself, and all are differentiable; an impact within the first 2 ms is located on
+    ``run.fine_ts`` (10 us apart), so peaks, their times and the maximum loading rate do not depend on
+    the save step. (Batches saved at the solver's steps, far apart, also polish the loading band on
+    the solution: ``simulate_batch``.) A feature that does not exist is NaN, with its flag False.
     """
     leaves, treedef = jax.tree_util.tree_flatten(run)
     if any(isinstance(leaf, jax.core.Tracer) for leaf in leaves):  # inside the caller's jit/grad/vmap
