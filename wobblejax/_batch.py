@@ -9,9 +9,9 @@ accept/reject ``where`` of every member at once: a few fused kernels an iteratio
 
 The GRF features are found in the loop (``metrics``' definitions, from F and dF/dt at each new
 sample, both exact along the flow): the carry holds, for each feature, its bracketing step (start
-time, length and start state), and after the loop each is refined once with the metrics' own
-quintic Hermite interpolant and Newton polish (``_metrics``) on that step, recomputed by one Tsit5
-step:
+time, length and start state), and after the loop each is refined once on that step, recomputed by
+one Tsit5 step, with the metrics' own functions (``_metrics``: the quintic Hermite interpolant, then
+the search on the solution):
 
 - impact peak: the first local maximum of F, if it lies within the first 50 ms (its time from the
   step's cubic Hermite interpolant).
@@ -225,7 +225,8 @@ def _run(ts, states, body, shoe, area, grf=None):
 
 def _peak_in_step(t0, h, y0, body, shoe, area):
     """The maximum of F inside one step from (t0, y0) of length h: the metrics' quintic Hermite
-    refinement on the step's two ends, then their Newton polish on the solution (time (s), F (N))."""
+    refinement on the step's two ends, then their search on the solution (``_polish_maxima``:
+    bisection on the sign of dF/dt, one Newton step); returns (time (s), F (N))."""
     start = _run(t0[None], y0[None], body, shoe, area)
     ends = _run(jnp.stack([t0, t0 + h]), jnp.stack([y0, _state_at(start, 0, t0 + h)]), body, shoe, area)
     at = _derivatives_at(ends)
