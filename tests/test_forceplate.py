@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import wobblejax as wj
+from wobblejax import _stances
 from wobblejax.cli import main
 
 RATE = 300.0
@@ -137,13 +138,19 @@ def test_real_trial_stances_match_the_hand_count(threshold, lo, hi):
     impact = found.metric("impact_peak_N")
     assert np.all(np.isfinite(impact)) and 900 < np.median(impact) < 1400  # README: ~1.0-1.3 kN
     assert np.all(found.metric("impact_time_s") < found.metric("active_time_s"))
+    # In body weights: of mass * g when the mass is given, else of the mean force over whole strides.
+    for key, bw_key in _stances.BW_KEYS.items():
+        np.testing.assert_allclose(found.metric(bw_key), found.metric(key) / (69.0 * wj.GRAVITY), rtol=1e-12)
+    unweighed = wj.stances(trace, threshold=threshold)
+    np.testing.assert_allclose(unweighed.metric("impact_peak_BW"), impact / found.body_weight_N, rtol=1e-12)
+    assert unweighed.summary()["normalised_by"] == "mean force over whole strides"
 
 
 @pytest.mark.slow
 def test_stance_metrics_follow_wj_metrics_on_a_model_curve():
     run = wj.simulate(wj.Body(), wj.Shoe.hard(), t1=0.25, save_dt=1 / 3000)
     m = wj.metrics(run).to_dict()
-    got = wj._stances.curve_metrics(np.asarray(run.ts), np.asarray(run.grf))
+    got = _stances.curve_metrics(np.asarray(run.ts), np.asarray(run.grf))
     assert got["impact_peak_N"] == pytest.approx(m["impact_peak_N"], rel=2e-3)
     assert got["impact_time_s"] == pytest.approx(m["impact_time_s"], abs=1e-4)
     assert got["active_peak_N"] == pytest.approx(m["active_peak_N"], rel=2e-3)
@@ -167,7 +174,11 @@ def test_cli_stances_json_and_bad_input(tmp_path, capsys):
     assert main(["stances", path, "--rate", "300", "--vertical", "Fy", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert len(out["stances"]) == 81 and out["ensemble"]["n_stances"] == 81
-    assert {"touchdown_s", "toe_off_s", "contact_time_s", "impact_peak_N"} <= set(out["stances"][0])
+    assert {"touchdown_s", "toe_off_s", "contact_time_s", "impact_peak_N", "impact_peak_BW",
+            "max_loading_rate_BW_per_s"} <= set(out["stances"][0])  # fmt: skip
+    first = out["stances"][0]
+    assert first["impact_peak_BW"] == pytest.approx(first["impact_peak_N"] / out["ensemble"]["normalised_by_N"])
+    assert out["units"]["loading_rate_BW_per_s"] == "BW/s"
     plot, table = tmp_path / "s.png", tmp_path / "s.csv"
     assert main(["stances", path, "--rate", "300", "--vertical", "Fy", "--mass", "69", "--unit", "kN",
                  "--plot", str(plot), "--csv", str(table)]) == 2  # fmt: skip

@@ -14,7 +14,8 @@ noise on the foot of the rise is not taken for it), refined by the parabola thro
 samples; active peak = the largest force after the first local minimum that follows it (the
 largest of the stance without an impact peak); average loading rate = impact peak / impact time;
 maximum loading rate = the largest sample-to-sample slope over the ``LOADING_BAND`` (20-80%) of the
-impact peak; contact time = toe-off - touchdown.
+impact peak; contact time = toe-off - touchdown. The peaks and loading rates are also given in body
+weights (``BW_KEYS``), of ``mass * g`` when the mass is given, else of the mean force over whole strides.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import numpy as np
 
 from ._forceplate import ForcePlate
 from ._metrics import IMPACT_WINDOW, LOADING_BAND, METRIC_KEYS
-from ._params import GRAVITY
+from ._names import GRAVITY
 
 DEFAULT_THRESHOLD = 20.0  # N
 DEFAULT_MIN_CONTACT = 0.1  # s: shorter runs above threshold are noise, not stances
@@ -35,6 +36,9 @@ IMPACT_FLOOR = 0.3
 #: Body weight from the mean force over whole strides may differ from ``mass * g`` by this much.
 MASS_TOLERANCE = 0.2
 NORMALISED_POINTS = 101
+#: The metrics also given in body weights (``*_N`` -> ``*_BW``, ``*_N_per_s`` -> ``*_BW_per_s``).
+BW_KEYS = {"impact_peak_N": "impact_peak_BW", "active_peak_N": "active_peak_BW",
+           "loading_rate_N_per_s": "loading_rate_BW_per_s", "max_loading_rate_N_per_s": "max_loading_rate_BW_per_s"}  # fmt: skip
 
 
 def _parabola_peak(t: np.ndarray, f: np.ndarray, i: int) -> tuple[float, float]:
@@ -104,9 +108,13 @@ class Stance:
     def contact_time(self) -> float:
         return self.toe_off - self.touchdown
 
-    def to_dict(self) -> dict:
+    def to_dict(self, body_weight: float = math.nan) -> dict:
+        """The metrics (SI keys as ``simulate --json``), touchdown, toe-off and contact time (s), and,
+        with a finite ``body_weight`` (N), the peaks and loading rates in body weights (``BW_KEYS``)."""
         out = {key: self.metrics[key] for key in METRIC_KEYS.values()}
         out.update(touchdown_s=self.touchdown, toe_off_s=self.toe_off, contact_time_s=self.contact_time)
+        if math.isfinite(body_weight):
+            out.update({bw_key: out[key] / body_weight for key, bw_key in BW_KEYS.items()})
         return out
 
 
@@ -121,6 +129,9 @@ class Stances:
         dropped: ``(first_index, why)`` of each stance dropped (cut off at the file's ends).
         mass: body mass (kg) if given; ``body_weight_N`` the mean force over whole strides.
         warnings: human-readable notes (dropped stances).
+
+    ``bw_N`` is the body weight the ``*_BW`` metrics are divided by: ``mass * g`` when the mass is
+    given, else the mean force over whole strides (on a treadmill, body weight), else NaN.
     """
 
     stances: list[Stance]
@@ -141,9 +152,19 @@ class Stances:
     def __iter__(self):
         return iter(self.stances)
 
+    @property
+    def bw_N(self) -> float:
+        return self.mass * GRAVITY if self.mass is not None else self.body_weight_N
+
+    @property
+    def bw_source(self) -> str:
+        if self.mass is not None:
+            return "mass * g"
+        return "mean force over whole strides" if math.isfinite(self.body_weight_N) else "none"
+
     def metric(self, key: str) -> np.ndarray:
-        """One metric (``impact_peak_N`` ...) of every stance."""
-        return np.array([s.to_dict()[key] for s in self.stances], float)
+        """One metric (``impact_peak_N``, ``impact_peak_BW`` ...) of every stance."""
+        return np.array([s.to_dict(self.bw_N).get(key, math.nan) for s in self.stances], float)
 
     def ensemble_curves(self, dt: float | None = None):
         """``(t, mean, sd, n)``: the stances on a common time grid since touchdown (s; step ``dt``,
@@ -166,10 +187,12 @@ class Stances:
     def summary(self) -> dict:
         """Mean, SD, min and max of every metric over the stances (SI keys), and the counts."""
         out = {"n_stances": len(self.stances), "n_dropped": len(self.dropped), "threshold_N": self.threshold,
-               "release_N": self.release, "body_weight_N": self.body_weight_N}  # fmt: skip
+               "release_N": self.release, "body_weight_N": self.body_weight_N,
+               "normalised_by_N": self.bw_N if math.isfinite(self.bw_N) else None, "normalised_by": self.bw_source}  # fmt: skip
         if self.mass is not None:
             out["mass_kg"] = self.mass
-        for key in list(METRIC_KEYS.values()):
+        keys = list(METRIC_KEYS.values()) + (list(BW_KEYS.values()) if math.isfinite(self.bw_N) else [])
+        for key in keys:
             x = self.metric(key)
             x = x[np.isfinite(x)]
             out[key] = {"mean": float(x.mean()) if x.size else None, "sd": float(x.std(ddof=1)) if x.size > 1 else None,
@@ -185,7 +208,8 @@ class Stances:
         ensemble["curve"] = {"time_s": t.tolist(), "mean_N": mean.tolist(), "sd_N": sd.tolist(), "n": n.tolist()}
         ensemble["normalised"] = {"fraction": frac.tolist(), "mean_N": nmean.tolist(), "sd_N": nsd.tolist()}
         ensemble["dropped"] = [{"first_sample": i, "why": why} for i, why in self.dropped]
-        return {"source": self.trace.source, "stances": [s.to_dict() for s in self.stances], "ensemble": ensemble}
+        return {"source": self.trace.source, "stances": [s.to_dict(self.bw_N) for s in self.stances],
+                "ensemble": ensemble}
 
 
 def _mean_sd(rows: np.ndarray):

@@ -7,7 +7,8 @@ import sys
 
 import numpy as np
 
-from .._names import METRIC_KEYS
+from .._names import GRAVITY, METRIC_KEYS
+from .._stances import BW_KEYS
 from ._common import atomic_path, inputs_record, print_json
 from ._forceplate_args import add_reader_arguments, read_stances
 
@@ -27,12 +28,15 @@ def add_arguments(parser) -> None:
 
 
 def write_csv(result, path) -> None:
+    """One row per stance: SI columns, then the body-weight columns (``BW_KEYS``) where a body weight is known."""
+    bw = result.bw_N
+    keys = CSV_KEYS + (tuple(BW_KEYS.values()) if np.isfinite(bw) else ())
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(("stance",) + CSV_KEYS)
+        writer.writerow(("stance",) + keys)
         for s in result:
-            d = s.to_dict()
-            writer.writerow([s.index + 1] + [f"{d[k]:.6g}" for k in CSV_KEYS])
+            d = s.to_dict(bw)
+            writer.writerow([s.index + 1] + [f"{d[k]:.6g}" for k in keys])
 
 
 def plot_stances(result, path, title: str) -> None:
@@ -74,8 +78,9 @@ def run(args) -> int:
         from .._names import METRIC_UNITS
 
         units = {METRIC_KEYS[m]: METRIC_UNITS[m] for m in METRIC_KEYS}
-        units.update(touchdown_s="s", toe_off_s="s", body_weight_N="N", time_s="s", mean_N="N", sd_N="N",
-                     fraction="of the stance's contact time")  # fmt: skip
+        units.update(touchdown_s="s", toe_off_s="s", body_weight_N="N", normalised_by_N="N", time_s="s", mean_N="N",
+                     sd_N="N", fraction="of the stance's contact time", impact_peak_BW="BW", active_peak_BW="BW",
+                     loading_rate_BW_per_s="BW/s", max_loading_rate_BW_per_s="BW/s")  # fmt: skip
         inputs = {"file": str(args.file), "rate__Hz": args.rate, "vertical": args.vertical, "time": args.time,
                   "unit": args.unit, "mass__kg": args.mass, "plate": args.plate, "threshold__N": args.threshold,
                   "release__N": args.release if args.release is not None else args.threshold}  # fmt: skip
@@ -89,6 +94,10 @@ def run(args) -> int:
                 ("active time", "active_time_s", 1e3, "ms"),
                 ("loading rate (average)", "loading_rate_N_per_s", 1e-3, "kN/s"),
                 ("loading rate (max, 20-80%)", "max_loading_rate_N_per_s", 1e-3, "kN/s")]  # fmt: skip
+        if np.isfinite(result.bw_N):
+            rows += [("impact peak", "impact_peak_BW", 1, "BW"), ("active peak", "active_peak_BW", 1, "BW"),
+                     ("loading rate (average)", "loading_rate_BW_per_s", 1, "BW/s"),
+                     ("loading rate (max, 20-80%)", "max_loading_rate_BW_per_s", 1, "BW/s")]  # fmt: skip
         print(f"{'':28s} {'mean':>9s} {'SD':>8s} {'min':>9s} {'max':>9s}")
         for label, key, scale, unit in rows:
             s = summary[key]
@@ -97,10 +106,13 @@ def run(args) -> int:
                 continue
             sd = s["sd"] * scale if s["sd"] is not None else np.nan
             lo, hi = s["min"] * scale, s["max"] * scale
-            print(f"{label:28s} {s['mean'] * scale:9.1f} {sd:8.1f} {lo:9.1f} {hi:9.1f} {unit}")
+            digits = 2 if unit == "BW" else 1
+            print(f"{label:28s} {s['mean'] * scale:9.{digits}f} {sd:8.{digits}f} {lo:9.{digits}f} {hi:9.{digits}f} {unit}")
         if np.isfinite(result.body_weight_N):
             bw = result.body_weight_N
-            print(f"body weight from whole strides: {bw:.1f} N ({bw / 9.81:.1f} kg)")
+            print(f"body weight from whole strides: {bw:.1f} N ({bw / GRAVITY:.1f} kg)")
+        if np.isfinite(result.bw_N):
+            print(f"BW = {result.bw_N:.1f} N ({result.bw_source})")
     for warning in result.warnings:
         print(f"wobblejax stances: warning: {warning}", file=sys.stderr)
     return 0
