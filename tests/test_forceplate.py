@@ -101,6 +101,26 @@ def test_stances_synthetic_counts_and_contact_times():
     assert len(cut) == 3 and len(cut.dropped) == 2 and any("cut off" in w for w in cut.warnings)
 
 
+
+def test_one_foots_force_counts_half_the_body_weight():
+    """Over whole strides a steady runner's mean vertical force is body weight on a plate under both
+    feet and half of it in one foot's column (OpenSim's R_/L_ground_force_vy): the column of one foot
+    is told apart by its stances leaving the plate empty for most of each stride."""
+    both_t, both_f = _stance_train(7, contact=0.24, flight=0.12)
+    one_t, one_f = _stance_train(4, contact=0.24, flight=0.48)  # the other foot's stance and two flights
+    both = wj.stances(wj.ForcePlate(both_t, both_f, RATE))
+    one = wj.stances(wj.ForcePlate(one_t, one_f, RATE))
+    assert not both.one_foot and one.one_foot and any("one foot" in w for w in one.warnings)
+    mean_one = np.mean(one_f[one[0].first:one[2].first])
+    assert one.body_weight_N == pytest.approx(2 * mean_one, rel=1e-12)
+    assert both.body_weight_N == pytest.approx(np.mean(both_f[both[0].first:both[6].first]), rel=1e-12)
+    assert one.body_weight_N == pytest.approx(both.body_weight_N, rel=0.02)  # the same runner, seen both ways
+    mass = both.body_weight_N / wj.GRAVITY
+    np.testing.assert_allclose(wj.stances(wj.ForcePlate(one_t, one_f, RATE), mass=mass).metric("active_peak_BW"),
+                               one.metric("active_peak_N") / (mass * wj.GRAVITY), rtol=1e-12)  # fmt: skip
+    with pytest.raises(ValueError, match="neither the body weight of the .* nor half of it"):
+        wj.stances(wj.ForcePlate(one_t, one_f, RATE), mass=3 * mass)
+
 def test_stances_bad_input():
     t, f = _stance_train(1, lead=0.0)
     with pytest.raises(ValueError, match="no full stance.*cut off"):

@@ -127,8 +127,11 @@ class Stances:
         trace: the :class:`ForcePlate` they came from.
         threshold, release: the hysteresis levels (N).
         dropped: ``(first_index, why)`` of each stance dropped (cut off at the file's ends).
-        mass: body mass (kg) if given; ``body_weight_N`` the mean force over whole strides.
-        warnings: human-readable notes (dropped stances).
+        mass: body mass (kg) if given; ``body_weight_N`` body weight from the mean force over whole
+            strides (N; twice it where ``one_foot``).
+        warnings: human-readable notes (dropped stances, one foot's stances).
+        one_foot: the trace is one foot's force (its stances leave the plate empty for most of each
+            stride), not a plate under both feet.
 
     ``bw_N`` is the body weight the ``*_BW`` metrics are divided by: ``mass * g`` when the mass is
     given, else the mean force over whole strides (on a treadmill, body weight), else NaN.
@@ -142,6 +145,7 @@ class Stances:
     mass: float | None
     body_weight_N: float
     warnings: list[str]
+    one_foot: bool = False
 
     def __len__(self) -> int:
         return len(self.stances)
@@ -188,6 +192,7 @@ class Stances:
         """Mean, SD, min and max of every metric over the stances (SI keys), and the counts."""
         out = {"n_stances": len(self.stances), "n_dropped": len(self.dropped), "threshold_N": self.threshold,
                "release_N": self.release, "body_weight_N": self.body_weight_N,
+               "feet": "one foot" if self.one_foot else "both feet on one plate",
                "normalised_by_N": self.bw_N if math.isfinite(self.bw_N) else None, "normalised_by": self.bw_source}  # fmt: skip
         if self.mass is not None:
             out["mass_kg"] = self.mass
@@ -256,8 +261,9 @@ def stances(
         min_contact: shortest stance (s).
         mass: body mass (kg): enables the body-weight check.
         mass_tolerance: with ``mass`` and at least one whole stride, ValueError when the mean force
-            over whole strides (body weight, on a treadmill) differs from ``mass * g`` by more than this
-            fraction (forces in kN read as N, the wrong column, the wrong runner); None skips it.
+            over whole strides (body weight on a plate under both feet, half of it for one foot's force)
+            differs from ``mass * g`` (or half of it) by more than this fraction (forces in kN read as N,
+            the wrong column, the wrong runner); None skips it.
 
     Raises:
         ValueError: one line: no stance, only cut-off stances, a failed body-weight check.
@@ -291,17 +297,29 @@ def stances(
         hint = ": is it in kN or body weights? (--unit)" if 0 < f.max() < 50 else ""
         raise ValueError(f"{src}: no stance: the force never stays above {threshold:g} N for {min_contact * 1e3:g} ms "
                          f"(largest {float(f.max()):.4g} N){hint}")  # fmt: skip
-    warnings = [f"dropped the stance at sample {a + 1} ({why})" for a, why in dropped]
-    # Body weight: the mean force over whole strides (touchdown to the touchdown two stances later).
-    bw = math.nan
+    # Body weight: over whole strides (touchdown to the touchdown two stances later) the mean vertical
+    # force of a steady runner is body weight on a plate under both feet, half of it on a column of one
+    # foot (OpenSim's R_/L_ground_force_vy). One foot's stances leave the plate empty for most of each
+    # stride (its swing lasts longer than its stance); both feet's, only during the flight phases.
+    bw, one_foot, k = math.nan, False, 0
     if len(full) >= 3:
         k = (len(full) - 1) // 2 * 2
         i0, i1 = full[0].first, full[k].first
-        bw = float(np.mean(f[i0:i1]))
-    if mass is not None and mass_tolerance is not None and math.isfinite(bw):
-        expected = mass * GRAVITY
-        if abs(bw / expected - 1) > mass_tolerance:
-            raise ValueError(f"{src}: the mean force over {k // 2} whole strides is {bw:.4g} N = {bw / GRAVITY:.4g} kg "
-                             f"of body weight, not the {mass:g} kg given (off by {100 * (bw / expected - 1):+.0f}%): "
-                             "is the force in kN or BW, the column or the mass wrong?")  # fmt: skip
-    return Stances(full, trace, float(threshold), float(release), dropped, mass, bw, warnings)
+        mean = float(np.mean(f[i0:i1]))
+        duty = sum(s.contact_time for s in full[:k]) / (full[k].touchdown - full[0].touchdown)
+        one_foot = duty < 0.5
+        if mass is not None and mass_tolerance is not None:
+            expected = mass * GRAVITY
+            matches = [one for one in (one_foot, not one_foot) if abs(mean * (2 if one else 1) / expected - 1) <= mass_tolerance]
+            if not matches:
+                raise ValueError(f"{src}: the mean force over whole strides is {mean:.4g} N, neither the body "
+                                 f"weight of the {mass:g} kg given ({expected:.4g} N, one plate under both feet) nor "
+                                 f"half of it (one foot's force): is the force in kN or BW, the column or the mass "
+                                 "wrong?")  # fmt: skip
+            one_foot = matches[0]
+        bw = mean * (2 if one_foot else 1)
+    warnings = [f"dropped the stance at sample {a + 1} ({why})" for a, why in dropped]
+    if one_foot:
+        warnings.append("the stances are one foot's (the force is off the plate for most of each stride): body "
+                        "weight is taken as twice the mean force over whole strides")  # fmt: skip
+    return Stances(full, trace, float(threshold), float(release), dropped, mass, bw, warnings, one_foot)
