@@ -143,3 +143,27 @@ def test_cli_identify_end_to_end_on_the_shipped_trial(tmp_path, capsys, monkeypa
     capsys.readouterr()
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]
+
+
+def test_impact_errors_of_stances_without_an_impact_peak():
+    """A runner without an impact peak (a forefoot strike, a filtered trace: OpenSim's grf_run.mot)
+    has none measured: no error is computed against it, and the report and the CLI say so."""
+    from wobblejax import _fit_stances, _identify_report
+
+    rate, contact, flight = 1000.0, 0.25, 0.12
+    t = np.arange(0.0, 4 * (contact + flight) + 0.1, 1 / rate)
+    phase = (t - 0.05) % (contact + flight)
+    force = np.where((t > 0.05) & (phase < contact), 1800.0 * np.sin(np.pi * phase / contact), 0.0)
+    found = wj.stances(wj.ForcePlate(t, force, rate))
+    assert np.all(np.isnan(found.metric("impact_peak_N")))
+    imp = _fit_stances._impact_errors(found, np.array([0, 1]), wj.Body(), wj.Shoe.hard(), 2.0,
+                                      np.array([0.6, 0.6]), np.zeros(2))  # fmt: skip
+    assert imp["measured_peak_N"] is None and imp["peak_error_rel"] is None and imp["time_error_s"] is None
+    assert imp["model_has_impact_peak"] == 2 and imp["model_peak_N"] > 0  # Table 1 on the hard shoe has one
+
+    class Fit:  # the fields the verdict reads
+        impact, r2, r2_per_stance, names, poorly_determined = imp, 0.9, np.array([0.9]), ("m1",), ()
+        result = type("R", (), {"converged": True})()
+
+    text = "\n".join(_identify_report._verdict(Fit(), {"r2_ensemble": 0.9, "r2_table": 0.5}))
+    assert "have no impact peak" in text and "has one" in text

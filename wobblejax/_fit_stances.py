@@ -369,14 +369,18 @@ def _impact_errors(stances, picks, body, shoe, area, v0s, dts) -> dict:
         m = metrics(simulate(body, shoe, v0=float(v0k), area=area, t1=0.25))
         model_f.append(float(m.impact_peak))
         model_t.append(float(m.impact_time))
-    mf, mt = float(np.nanmean(measured_f)), float(np.nanmean(measured_t))
+    # A runner without an impact peak (a forefoot strike, a filtered trace) has None measured.
+    seen = np.isfinite(measured_f)
+    mf = float(np.mean(measured_f[seen])) if seen.any() else None
+    mt = float(np.mean(measured_t[seen])) if seen.any() else None
     ff, ft = np.asarray(model_f), np.asarray(model_t)
     has = np.isfinite(ff)
+    both = has.any() and mf is not None
     return {
         "measured_peak_N": mf, "measured_time_s": mt,
         "model_peak_N": float(np.mean(ff[has])) if has.any() else None,
         "model_time_s": float(np.mean(ft[has])) if has.any() else None,
         "model_has_impact_peak": int(has.sum()),
-        "peak_error_rel": float(np.mean(ff[has]) / mf - 1) if has.any() else None,
-        "time_error_s": float(np.mean(ft[has]) - mt) if has.any() else None,
+        "peak_error_rel": float(np.mean(ff[has]) / mf - 1) if both else None,
+        "time_error_s": float(np.mean(ft[has]) - mt) if both else None,
     }  # fmt: skip

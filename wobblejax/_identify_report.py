@@ -91,7 +91,11 @@ def _verdict(fit, ens) -> list[str]:
     lines.append(f"- R^2 over touchdown to the active peak: {fit.r2:.3f} pooled, {ens['r2_ensemble']:.3f} on the "
                  f"ensemble mean, {fit.r2_per_stance.min():.3f} to {fit.r2_per_stance.max():.3f} per stance: "
                  f"{'meets' if meets else 'misses'} the goal of {R2_GOAL} on every stance.")  # fmt: skip
-    if imp["model_peak_N"] is None:
+    if imp["measured_peak_N"] is None:
+        has = "has one" if imp["model_peak_N"] is not None else "has none either"
+        lines.append(f"- The measured stances have no impact peak (a first local maximum within 50 ms); the fitted "
+                     f"model {has}.")  # fmt: skip
+    elif imp["model_peak_N"] is None:
         lines.append(f"- The measured impact peak ({imp['measured_peak_N']:.0f} N at "
                      f"{imp['measured_time_s'] * 1e3:.1f} ms after first contact) has no counterpart: the fitted "
                      "model rises to the active peak without a distinct impact peak, so it follows the mean "

@@ -180,7 +180,10 @@ def run_stances(args, free) -> int:
               f"{fit.r2_per_stance.max():.4f}); RMSE {fit.rmse_N:.1f} N = {fit.rmse_BW:.3f} BW; "
               f"{fit.result.iterations} iterations, {fit.result.reason}")  # fmt: skip
         imp = fit.impact
-        if imp["model_peak_N"] is None:
+        if imp["measured_peak_N"] is None:
+            print("impact peak: none in the measured stances; the fitted model "
+                  + ("has none either" if imp["model_peak_N"] is None else f"has {imp['model_peak_N']:.0f} N"))
+        elif imp["model_peak_N"] is None:
             print(f"impact peak: measured {imp['measured_peak_N']:.0f} N at {imp['measured_time_s'] * 1e3:.1f} ms; "
                   "the fitted model has none")  # fmt: skip
         else:
