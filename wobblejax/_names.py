@@ -54,6 +54,13 @@ METRIC_KEYS = {
 #: SI unit of each metric.
 METRIC_UNITS = {"impact_peak": "N", "impact_time": "s", "active_peak": "N", "active_time": "s",
                 "loading_rate": "N/s", "max_loading_rate": "N/s", "contact_time": "s"}  # fmt: skip
+#: The metrics of a measured stance also given in body weights (``wobblejax stances``).
+BW_KEYS = {
+    "impact_peak_N": "impact_peak_BW",
+    "active_peak_N": "active_peak_BW",
+    "loading_rate_N_per_s": "loading_rate_BW_per_s",
+    "max_loading_rate_N_per_s": "max_loading_rate_BW_per_s",
+}
 
 #: Metrics of ``sensitivity`` by default.
 SENSITIVITY_METRICS = ("impact_peak", "impact_time", "loading_rate", "active_peak")

@@ -27,7 +27,7 @@ import numpy as np
 
 from ._forceplate import ForcePlate
 from ._metrics import IMPACT_WINDOW, LOADING_BAND, METRIC_KEYS
-from ._names import GRAVITY
+from ._names import BW_KEYS, GRAVITY
 
 DEFAULT_THRESHOLD = 20.0  # N
 DEFAULT_MIN_CONTACT = 0.1  # s: shorter runs above threshold are noise, not stances
@@ -36,9 +36,6 @@ IMPACT_FLOOR = 0.3
 #: Body weight from the mean force over whole strides may differ from ``mass * g`` by this much.
 MASS_TOLERANCE = 0.2
 NORMALISED_POINTS = 101
-#: The metrics also given in body weights (``*_N`` -> ``*_BW``, ``*_N_per_s`` -> ``*_BW_per_s``).
-BW_KEYS = {"impact_peak_N": "impact_peak_BW", "active_peak_N": "active_peak_BW",
-           "loading_rate_N_per_s": "loading_rate_BW_per_s", "max_loading_rate_N_per_s": "max_loading_rate_BW_per_s"}  # fmt: skip
 
 
 def _parabola_peak(t: np.ndarray, f: np.ndarray, i: int) -> tuple[float, float]:
@@ -193,7 +190,8 @@ class Stances:
         out = {"n_stances": len(self.stances), "n_dropped": len(self.dropped), "threshold_N": self.threshold,
                "release_N": self.release, "body_weight_N": self.body_weight_N,
                "feet": "one foot" if self.one_foot else "both feet on one plate",
-               "normalised_by_N": self.bw_N if math.isfinite(self.bw_N) else None, "normalised_by": self.bw_source}  # fmt: skip
+               "normalised_by_N": self.bw_N if math.isfinite(self.bw_N) else None,
+               "normalised_by": self.bw_source}  # fmt: skip
         if self.mass is not None:
             out["mass_kg"] = self.mass
         keys = list(METRIC_KEYS.values()) + (list(BW_KEYS.values()) if math.isfinite(self.bw_N) else [])
@@ -213,8 +211,8 @@ class Stances:
         ensemble["curve"] = {"time_s": t.tolist(), "mean_N": mean.tolist(), "sd_N": sd.tolist(), "n": n.tolist()}
         ensemble["normalised"] = {"fraction": frac.tolist(), "mean_N": nmean.tolist(), "sd_N": nsd.tolist()}
         ensemble["dropped"] = [{"first_sample": i, "why": why} for i, why in self.dropped]
-        return {"source": self.trace.source, "stances": [s.to_dict(self.bw_N) for s in self.stances],
-                "ensemble": ensemble}
+        stances = [s.to_dict(self.bw_N) for s in self.stances]
+        return {"source": self.trace.source, "stances": stances, "ensemble": ensemble}
 
 
 def _mean_sd(rows: np.ndarray):
@@ -310,7 +308,8 @@ def stances(
         one_foot = duty < 0.5
         if mass is not None and mass_tolerance is not None:
             expected = mass * GRAVITY
-            matches = [one for one in (one_foot, not one_foot) if abs(mean * (2 if one else 1) / expected - 1) <= mass_tolerance]
+            matches = [one for one in (one_foot, not one_foot)
+                       if abs(mean * (2 if one else 1) / expected - 1) <= mass_tolerance]  # fmt: skip
             if not matches:
                 raise ValueError(f"{src}: the mean force over whole strides is {mean:.4g} N, neither the body "
                                  f"weight of the {mass:g} kg given ({expected:.4g} N, one plate under both feet) nor "

@@ -7,8 +7,7 @@ import sys
 
 import numpy as np
 
-from .._names import GRAVITY, METRIC_KEYS
-from .._stances import BW_KEYS
+from .._names import BW_KEYS, GRAVITY, METRIC_KEYS
 from ._common import atomic_path, inputs_record, print_json
 from ._forceplate_args import add_reader_arguments, read_stances
 
@@ -107,7 +106,8 @@ def run(args) -> int:
             sd = s["sd"] * scale if s["sd"] is not None else np.nan
             lo, hi = s["min"] * scale, s["max"] * scale
             digits = 2 if unit == "BW" else 1
-            print(f"{label:28s} {s['mean'] * scale:9.{digits}f} {sd:8.{digits}f} {lo:9.{digits}f} {hi:9.{digits}f} {unit}")
+            cells = " ".join(f"{x:{w}.{digits}f}" for x, w in ((s["mean"] * scale, 9), (sd, 8), (lo, 9), (hi, 9)))
+            print(f"{label:28s} {cells} {unit}")
         if np.isfinite(result.body_weight_N):
             bw = result.body_weight_N
             print(f"body weight from whole strides: {bw:.1f} N ({bw / GRAVITY:.1f} kg)")
