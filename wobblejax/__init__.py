@@ -32,7 +32,8 @@ if "equinox" not in sys.modules:
 _EXPORTS = {
     **dict.fromkeys(("read_grf_c3d",), "_c3d"),
     **dict.fromkeys(("contact_force",), "_contact"),
-    **dict.fromkeys(("FitResult", "ShoeFit", "fit", "fit_shoe"), "_fit"),
+    **dict.fromkeys(("FitResult", "fit"), "_fit"),
+    **dict.fromkeys(("ShoeFit", "fit_shoe"), "_fit_shoe"),
     **dict.fromkeys(("StanceFit", "fit_stances"), "_fit_stances"),
     **dict.fromkeys(("ForcePlate", "example_trial", "read_force_plate"), "_forceplate"),
     **dict.fromkeys(("BodyFit", "Profile", "fit_body", "profile_likelihood"), "_identify"),

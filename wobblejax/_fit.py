@@ -52,6 +52,7 @@ padded entries (for ragged data) return 0 and are excluded with ``n_obs``.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -65,22 +66,46 @@ import optax
 
 Z95 = 1.959963984540054  # two-sided 95% normal quantile
 
-#: Why a start stopped (``FitResult.reason``, and per start in ``FitResult.starts``).
+
+class Stop(enum.IntEnum):
+    """Why a start stopped (as diffrax's ``RESULTS``): the code its loop carries; ``REASONS`` the words."""
+
+    RUNNING = 0
+    GTOL = 1
+    FTOL = 2
+    XTOL = 3
+    NO_DECREASE = 4
+    MAX_ITER = 5
+    NOT_FINITE = 6
+    ABANDONED = 7
+    MERGED = 8
+    FLAT = 9
+
+
+#: The words of each stop (``FitResult.reason``, and per start in ``FitResult.starts``).
 REASONS = {
-    0: "running",
-    1: "gradient orthogonal to the residuals (gtol)",
-    2: "relative cost reduction below ftol",
-    3: "step below xtol",
-    4: "no further decrease possible (converged to numerical precision)",
-    5: "maximum number of iterations reached",
-    6: "residuals not finite at the start",
-    7: "abandoned: still far worse than an earlier start",
-    8: "merged: reached the basin of an earlier start's optimum",
-    9: "the residuals do not depend on the free parameters here (zero Jacobian): a degenerate start or data",
+    Stop.RUNNING: "running",
+    Stop.GTOL: "gradient orthogonal to the residuals (gtol)",
+    Stop.FTOL: "relative cost reduction below ftol",
+    Stop.XTOL: "step below xtol",
+    Stop.NO_DECREASE: "no further decrease possible (converged to numerical precision)",
+    Stop.MAX_ITER: "maximum number of iterations reached",
+    Stop.NOT_FINITE: "residuals not finite at the start",
+    Stop.ABANDONED: "abandoned: still far worse than an earlier start",
+    Stop.MERGED: "merged: reached the basin of an earlier start's optimum",
+    Stop.FLAT: "the residuals do not depend on the free parameters here (zero Jacobian): a degenerate start or data",
 }
-_CONVERGED_CODES = (1, 2, 3, 4)
-#: A start merged into an earlier converged start's basin (8) has found that optimum: converged too.
-_FOUND_CODES = _CONVERGED_CODES + (8,)
+_CONVERGED_CODES = (Stop.GTOL, Stop.FTOL, Stop.XTOL, Stop.NO_DECREASE)
+#: A start merged into an earlier converged start's basin has found that optimum: converged too.
+_FOUND_CODES = _CONVERGED_CODES + (Stop.MERGED,)
+
+
+def _first_stop(tests) -> jax.Array:
+    """The code of the first test that holds (``[(condition, Stop), ...]``, in priority order), else RUNNING."""
+    code = jnp.asarray(Stop.RUNNING.value)
+    for condition, stop in reversed(tests):
+        code = jnp.where(condition, stop.value, code)
+    return code
 
 
 # --------------------------------------------------------------------------- transforms
@@ -362,11 +387,11 @@ def _solve_one(u0, fixed, data, tols, ref_u, ref_info, *, residuals, cfg: _Confi
         steps=jnp.asarray(0),
         nfev=jnp.asarray(0),
         found=jnp.asarray(True),  # the optimiser proposed a decreasing candidate
-        reason=jnp.asarray(0),
+        reason=jnp.asarray(Stop.RUNNING.value),
     )
 
     def cond(s):
-        return s["reason"] == 0
+        return s["reason"] == Stop.RUNNING
 
     def body(s):
         first = s["passes"] == 0
@@ -384,23 +409,9 @@ def _solve_one(u0, fixed, data, tols, ref_u, ref_info, *, residuals, cfg: _Confi
         flat = accept & (cost > 0) & (jnp.max(jnp.linalg.norm(jac, axis=0)) == 0)  # no direction to move in
         passes = s["passes"] + 1
         steps = s["steps"] + moved.astype(passes.dtype)
-        reason = jnp.where(
-            first & ~accept,
-            6,
-            jnp.where(
-                flat,
-                9,
-                jnp.where(
-                    orthogonal,
-                    1,
-                    jnp.where(
-                        small_gain,
-                        2,
-                        jnp.where(small_step, 3, jnp.where(~accept, 4, jnp.where(steps >= cfg.max_iter, 5, 0))),
-                    ),
-                ),
-            ),
-        )
+        reason = _first_stop([(first & ~accept, Stop.NOT_FINITE), (flat, Stop.FLAT), (orthogonal, Stop.GTOL),
+                              (small_gain, Stop.FTOL), (small_step, Stop.XTOL), (~accept, Stop.NO_DECREASE),
+                              (steps >= cfg.max_iter, Stop.MAX_ITER)])  # fmt: skip
         grad = jac.T @ r
         if is_lm:
             step, opt_state = optimizer.update(grad, s["opt_state"], u, residuals=r, jacobian=jac, value_fn=cost_fn)
@@ -410,14 +421,16 @@ def _solve_one(u0, fixed, data, tols, ref_u, ref_info, *, residuals, cfg: _Confi
             step, opt_state = optimizer.update(grad, s["opt_state"], u, value=cost, grad=grad, value_fn=cost_fn)
             found = jnp.asarray(True)
             nfev = s["nfev"] + 1
+        running = reason == Stop.RUNNING
         # An LM update that found no decrease means no further progress is possible.
-        reason = jnp.where((reason == 0) & ~found, 4, reason)
+        reason = jnp.where(running & ~found, Stop.NO_DECREASE.value, reason)
         # Racing: a start still far worse than the best finished one after `screen` steps is dropped.
-        reason = jnp.where((reason == 0) & (steps >= screen) & (cost > abandon_cost), 7, reason)
+        reason = jnp.where(running & found & (steps >= screen) & (cost > abandon_cost), Stop.ABANDONED.value, reason)
         # Merging: a start that has come within `merge` standard deviations (in the Fisher metric)
         # of an earlier start's optimum is heading for the same minimum; no need to finish it.
         du = u - ref_u
-        reason = jnp.where((reason == 0) & (steps >= 1) & (du @ ref_info @ du < merge**2), 8, reason)
+        reason = jnp.where((reason == Stop.RUNNING) & (steps >= 1) & (du @ ref_info @ du < merge**2),
+                           Stop.MERGED.value, reason)  # fmt: skip
         return dict(
             u=u,
             r=r,
@@ -638,6 +651,14 @@ def fit(
         A :class:`FitResult`.
     """
     t_start = time.perf_counter()
+    names, tfs, u0s, fixed, data, cfg = _prepare(init, data, transforms, fixed, starts, spread, seed, method, max_iter)
+    rows = _run_starts(residuals, u0s, fixed, data, cfg, (ftol, xtol, gtol, abandon, screen, merge), n_obs, progress)
+    return _summarise(rows, u0s, names, tfs, fixed, method, n_obs, rcond, time.perf_counter() - t_start)
+
+
+def _prepare(init, data, transforms, fixed, starts, spread, seed, method, max_iter):
+    """Check the arguments; the names, transforms, starts in u (S, P), fixed values, data as arrays
+    and the loop's static configuration."""
     names = tuple(init)
     if not names:
         raise ValueError("init must name at least one parameter")
@@ -690,21 +711,27 @@ def fit(
         raise ValueError(f"max_iter must be a positive integer, got {max_iter!r}")
 
     fixed_names = tuple(fixed)
-    fixed_values = jnp.asarray([float(fixed[n]) for n in fixed_names], jnp.float64).reshape(len(fixed_names))
     data = jax.tree_util.tree_map(
         lambda leaf: jnp.asarray(leaf) if isinstance(leaf, (int, float, np.ndarray, np.number)) else leaf, data
     )
     _make_optimizer(method)  # validates it
     cfg = _Config(names, fixed_names, tuple(tfs), method, int(max_iter))
+    return names, tfs, u0s, fixed, data, cfg
+
+
+def _run_starts(residuals, u0s, fixed, data, cfg, tols, n_obs, progress):
+    """Run the starts one after another through the compiled loop; one row of outputs a start."""
     # Starts run one after another (the compiled loop does not depend on their number, and each
     # costs only its own iterations). A start that is still `abandon` times worse than the best so
     # far after `screen` steps is dropped, and one that comes within `merge` standard deviations
     # (Fisher metric) of the best optimum so far is stopped there: it is heading for the same minimum.
     from ._programs import run_start  # _run_start as a stored program (traced once across processes)
 
+    ftol, xtol, gtol, abandon, screen, merge = tols
+    fixed_values = jnp.asarray([float(fixed[n]) for n in cfg.fixed_names], jnp.float64).reshape(len(cfg.fixed_names))
     rows = []
     best_cost = math.inf
-    p = len(names)
+    p = len(cfg.names)
     ref_u, ref_info = jnp.zeros(p), jnp.zeros((p, p))
     for k, u0 in enumerate(u0s):
         if progress is not None:
@@ -717,6 +744,11 @@ def fit(
             best_cost = float(out[3])
             s2 = 2.0 * best_cost / max(int(out[1].size if n_obs is None else n_obs) - p, 1)
             ref_u, ref_info = jnp.asarray(out[0]), jnp.asarray(out[2].T @ out[2] / max(s2, 1e-300))
+    return rows
+
+
+def _summarise(rows, u0s, names, tfs, fixed, method, n_obs, rcond, wall_time_s) -> FitResult:
+    """The best start, its Laplace intervals and warnings, and every start's row: a FitResult."""
     u_all, r_all, j_all, cost_all, it_all, nfev_all, reason_all = (np.stack(col) for col in zip(*rows, strict=True))
     finite = np.isfinite(cost_all)
     if not finite.any():
@@ -779,7 +811,7 @@ def fit(
         function_evaluations=int(nfev_all[best]),
         converged=start_rows[best]["converged"],
         reason=start_rows[best]["reason"],
-        wall_time_s=time.perf_counter() - t_start,
+        wall_time_s=wall_time_s,
         method=method if isinstance(method, str) else type(method).__name__,
         starts=start_rows,
         best_start=best,
@@ -787,270 +819,4 @@ def fit(
         fisher_eigenvectors=vecs,
         identifiable={n: bool(ident[i]) for i, n in enumerate(names)},
         warnings=warnings,
-    )
-
-
-# --------------------------------------------------------------------------- the shoe fit (a thin wrapper)
-
-#: Curves are padded to a common length, a power of two of at least PAD_TO samples (one compile a size class).
-PAD_TO = 64
-
-#: Parametrisation of the shoe fit: log for the scales, the exponents kept inside (0, 4).
-SHOE_TRANSFORMS = {"a": "log", "b": "interval:0:4", "c": "log", "d": "interval:0:4", "e": "interval:0:4"}
-
-
-class ShoeFitData(eqx.Module):
-    """The pendulum curves of a shoe fit, padded to a common length (a pytree of arrays).
-
-    ``ts`` are times since first contact (s), ``force`` the measured force (N), ``weight`` 1 for a
-    real sample and 0 for padding, ``v0`` the impact velocity of each curve (m/s).
-    """
-
-    ts: jax.Array  # (K, N)
-    force: jax.Array  # (K, N)
-    weight: jax.Array  # (K, N)
-    v0: jax.Array  # (K,)
-    mass: jax.Array
-    area: jax.Array
-    rtol: jax.Array
-    atol: jax.Array
-
-
-def shoe_residuals(params: dict[str, jax.Array], data: ShoeFitData) -> jax.Array:
-    """Force residuals (N), model minus measured, of every curve, flattened (K * N,).
-
-    ``params`` holds a-e, and ``v0_1 .. v0_K`` if the impact velocities are fitted too.
-    """
-    import diffrax
-
-    from ._params import Shoe
-    from ._pendulum import solve_pendulum
-
-    shoe = Shoe(**{n: params[n] for n in Shoe.FIELDS})
-    n_curves = data.v0.shape[0]
-    if "v0_1" in params:
-        v0 = jnp.stack([params[f"v0_{k + 1}"] for k in range(n_curves)])
-    else:
-        v0 = data.v0
-
-    def one(ts, v0k):
-        _, _, force, *_ = solve_pendulum(
-            shoe, data.mass, v0k, data.area, ts, data.rtol, data.atol, adjoint=diffrax.ForwardMode(), event=False
-        )
-        return force
-
-    model = jax.vmap(one)(data.ts, v0)
-    return jnp.ravel(data.weight * (model - data.force))
-
-
-@dataclasses.dataclass(frozen=True)
-class ShoeFit:
-    """The outcome of :func:`fit_shoe`.
-
-    Attributes:
-        shoe: the fitted :class:`~wobblejax.Shoe`.
-        result: the generic :class:`FitResult` (intervals, correlation, Fisher information, ...).
-        mass, area: the pendulum's mass (kg) and contact-area factor.
-        v0: impact velocity of each curve (m/s): fitted (``v0_source == "fitted"``), from the
-            velocity column, or estimated from deformation and force by momentum.
-        t_contact: time of first contact of each curve, on the curve's own clock (s).
-        curves: the curves fitted.
-    """
-
-    shoe: Any
-    result: FitResult
-    mass: float
-    area: float
-    v0: tuple[float, ...]
-    v0_source: tuple[str, ...]
-    t_contact: tuple[float, ...]
-    curves: tuple
-
-    def predict(self, k: int):
-        """The fitted pendulum at the sample times of curve ``k`` (a :class:`~wobblejax.PendulumRun`)."""
-        from ._pendulum import pendulum
-
-        curve = self.curves[k]
-        return pendulum(self.shoe, self.mass, self.v0[k], area=self.area, ts=np.asarray(curve.time) - self.t_contact[k])
-
-    def to_dict(self) -> dict:
-        """JSON-ready: a b c d e, ci95, correlation, rmse_N at top level, then the rest."""
-        from ._params import Shoe
-
-        res = self.result.to_dict()
-        out: dict[str, Any] = {n: float(getattr(self.shoe, n)) for n in Shoe.FIELDS}
-        out["ci95"] = res.pop("ci95")
-        out["correlation"] = res.pop("correlation")
-        out["rmse_N"] = res.pop("rmse")
-        res["residual_sd_N"] = res.pop("residual_sd")
-        for n in Shoe.FIELDS:
-            res.pop(n, None)
-        out.update(res)
-        out["mass_kg"] = self.mass
-        out["area"] = self.area
-        out["curves"] = [
-            {"source": c.source, "v0_m_s": v, "v0_source": s, "samples": int(len(c.time))}
-            for c, v, s in zip(self.curves, self.v0, self.v0_source, strict=True)
-        ]
-        return out
-
-
-def _as_curve(item, k):
-    from ._io import PendulumCurve, read_pendulum_csv
-    from ._pendulum import PendulumRun
-
-    if isinstance(item, PendulumCurve):
-        return item
-    if isinstance(item, PendulumRun):
-        return PendulumCurve.from_run(item, source=f"<run {k + 1}>")
-    if isinstance(item, (str, bytes)) or hasattr(item, "__fspath__"):
-        return read_pendulum_csv(item)
-    raise ValueError(f"curve {k + 1}: expected a PendulumCurve, a PendulumRun or a CSV path, got {type(item).__name__}")
-
-
-def initial_shoe_guess(curves, mass: float, v0s=None) -> dict[str, float]:
-    """A data-driven start for a-e.
-
-    At maximum deformation the velocity is 0, so the force there is purely elastic,
-    ``F_m = a x_m^b``: with two or more curves a straight line through ``log F_m`` against
-    ``log x_m`` gives a and b; with one, b = 1.5 is assumed. The viscous part starts as 20% of the
-    elastic force at ``x_m`` and ``v0``, with d = 0.75 and e = 1.
-    """
-    xm, fm, vs = [], [], []
-    for k, c in enumerate(curves):
-        i = int(np.argmax(c.deformation))
-        xm.append(max(float(c.deformation[i]), 1e-6))
-        fm.append(max(float(np.interp(c.time[i], c.time, c.force)), 1e-3))
-        vs.append(float(v0s[k]) if v0s is not None else 1.0)
-    xm, fm = np.asarray(xm), np.asarray(fm)
-    b = 1.5
-    if len(curves) >= 2 and np.ptp(np.log(xm)) > 0.05:
-        b = float(np.clip(np.polyfit(np.log(xm), np.log(fm), 1)[0], 0.5, 3.0))
-    a = float(np.exp(np.mean(np.log(fm) - b * np.log(xm))))
-    d, e = 0.75, 1.0
-    c = float(np.exp(np.mean(np.log(0.2 * a * xm**b) - d * np.log(xm) - e * np.log(np.asarray(vs)))))
-    return {"a": a, "b": b, "c": c, "d": d, "e": e}
-
-
-def fit_shoe(
-    curves,
-    mass: float,
-    init=None,
-    *,
-    free: Sequence[str] = ("a", "b", "c", "d", "e"),
-    fit_v0: bool = False,
-    area: float = 1.0,
-    starts: int | Sequence[Mapping[str, float]] = 4,
-    seed: int = 0,
-    method: str | optax.GradientTransformation = "lm",
-    max_iter: int = 100,
-    rtol: float = 1e-8,
-    atol: float = 1e-11,
-    **fit_kwargs,
-) -> ShoeFit:
-    """Fit the contact law a-e to one or more pendulum curves (several impact velocities together).
-
-    Each curve is simulated with :func:`wobblejax.pendulum` at its own impact velocity and sample
-    times, and a-e minimise the squared force residuals (N) over all curves, with the generic
-    :func:`fit` (Levenberg-Marquardt through diffrax in forward mode, log a and log c, the exponents
-    inside (0, 4), multi-start, Laplace intervals).
-
-    Args:
-        curves: :class:`~wobblejax.PendulumCurve` objects, :class:`~wobblejax.PendulumRun` objects
-            (their in-contact samples), or CSV paths (read with :func:`read_pendulum_csv`).
-        mass: the striking mass (kg).
-        init: start: a :class:`~wobblejax.Shoe` or a dict of a-e; default :func:`initial_shoe_guess`.
-        free: the parameters to fit; the others stay at ``init``.
-        fit_v0: also fit each curve's impact velocity (``v0_1``, ``v0_2``, ...), starting from the
-            estimate. Otherwise the estimate (or the velocity column) is used as is.
-        area: contact-area factor A_c (1 for the pendulum).
-        starts, seed, method, max_iter, **fit_kwargs: passed to :func:`fit`.
-        rtol, atol: solver tolerances of the simulated pendulum.
-    """
-    from ._params import Shoe
-
-    if not (isinstance(mass, (int, float, np.number)) and math.isfinite(mass) and mass > 0):
-        raise ValueError(f"mass must be finite and > 0 kg, got {mass!r}")
-    if not (isinstance(area, (int, float, np.number)) and math.isfinite(area) and area > 0):
-        raise ValueError(f"area must be finite and > 0, got {area!r}")
-    if isinstance(curves, (str, bytes)) or hasattr(curves, "__fspath__") or not isinstance(curves, Sequence):
-        curves = [curves]
-    curves = tuple(_as_curve(c, k) for k, c in enumerate(curves))
-    if not curves:
-        raise ValueError("fit_shoe needs at least one curve")
-    unknown = [n for n in free if n not in Shoe.FIELDS]
-    if unknown or not free:
-        raise ValueError(f"free must name shoe parameters among a, b, c, d, e (got {list(free)!r})")
-    impacts = [c.impact(float(mass)) for c in curves]
-    v0s = [v for v, _ in impacts]
-    t_contact = [t for _, t in impacts]
-    sources = ["velocity column" if c.velocity is not None else "estimated" for c in curves]
-    if init is None:
-        start = initial_shoe_guess(curves, float(mass), v0s)
-    elif isinstance(init, Shoe):
-        start = {n: float(getattr(init, n)) for n in Shoe.FIELDS}
-    else:
-        missing = [n for n in Shoe.FIELDS if n not in init]
-        if missing:
-            raise ValueError(f"init is missing {missing[0]!r} (give all of a, b, c, d, e)")
-        start = {n: float(init[n]) for n in Shoe.FIELDS}
-    Shoe(**start)  # validates the start
-    # Pad every curve to a common length, rounded up to a power of two (at least PAD_TO) so that curves of
-    # slightly different lengths share one compiled fit.
-    n_max = max(PAD_TO, 1 << (max(len(c.time) for c in curves) - 1).bit_length())
-    ts = np.empty((len(curves), n_max))
-    force = np.zeros((len(curves), n_max))
-    weight = np.zeros((len(curves), n_max))
-    for k, c in enumerate(curves):
-        tau = np.asarray(c.time, float) - t_contact[k]
-        n = len(tau)
-        ts[k, :n], ts[k, n:] = tau, tau[-1]
-        force[k, :n], force[k, n:] = c.force, c.force[-1]
-        weight[k, :n] = 1.0
-    if np.any(ts < -1e-12):
-        raise ValueError("curve times must not precede the first contact")
-    data = ShoeFitData(
-        ts=jnp.asarray(np.maximum(ts, 0.0)),
-        force=jnp.asarray(force),
-        weight=jnp.asarray(weight),
-        v0=jnp.asarray(v0s, jnp.float64),
-        mass=jnp.asarray(float(mass)),
-        area=jnp.asarray(float(area)),
-        rtol=jnp.asarray(float(rtol)),
-        atol=jnp.asarray(float(atol)),
-    )
-    init_free = {n: start[n] for n in free}
-    transforms = {n: SHOE_TRANSFORMS[n] for n in free}
-    fixed = {n: start[n] for n in Shoe.FIELDS if n not in free}
-    if fit_v0:
-        for k, v in enumerate(v0s):
-            init_free[f"v0_{k + 1}"] = v
-            transforms[f"v0_{k + 1}"] = "log"
-    result = fit(
-        shoe_residuals,
-        init_free,
-        data,
-        transforms=transforms,
-        fixed=fixed,
-        starts=starts,
-        seed=seed,
-        method=method,
-        max_iter=max_iter,
-        n_obs=int(weight.sum()),
-        **fit_kwargs,
-    )
-    values = {**fixed, **result.values}
-    shoe = Shoe(**{n: values[n] for n in Shoe.FIELDS})
-    if fit_v0:
-        v0s = [values[f"v0_{k + 1}"] for k in range(len(curves))]
-        sources = ["fitted"] * len(curves)
-    return ShoeFit(
-        shoe=shoe,
-        result=result,
-        mass=float(mass),
-        area=float(area),
-        v0=tuple(float(v) for v in v0s),
-        v0_source=tuple(sources),
-        t_contact=tuple(float(t) for t in t_contact),
-        curves=curves,
     )

@@ -337,7 +337,7 @@ def run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg):
     module, qualname = getattr(residuals, "__module__", ""), getattr(residuals, "__qualname__", "")
     # The shoe fit only (fit-shoe): the body and stance fits' data hold static grids and longer
     # programs, and run ``_run_start`` itself.
-    ours = f"{module}.{qualname}" == "wobblejax._fit.shoe_residuals" and isinstance(cfg.method, str)
+    ours = f"{module}.{qualname}" == "wobblejax._fit_shoe.shoe_residuals" and isinstance(cfg.method, str)
     if not ours or any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(data)):
         return _run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg)
     leaves, tree = jax.tree_util.tree_flatten(data)

@@ -76,7 +76,7 @@ def run(args) -> int:
     if not free:
         raise UserError("--fix: nothing left to fit")
     curves = [read_pendulum_csv(path) for path in args.files]
-    from .._fit import fit_shoe, initial_shoe_guess
+    from .._fit_shoe import fit_shoe, initial_shoe_guess
 
     init = None
     if start:
