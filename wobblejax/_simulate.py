@@ -48,13 +48,9 @@ from ._names import DEFAULT_SAVE_DT as DEFAULT_SAVE_DT  # noqa: E402  (s, 0.1 ms
 #: Most saved samples of one run: 1e7 states are 640 MB (t1 up to 1000 s at 0.1 ms).
 from ._names import MAX_SAVES as MAX_SAVES  # noqa: E402
 
-#: First solver step (s). At touchdown x1 = 0, where the contact law's x^d (d < 1) has an unbounded
-#: derivative: diffrax's initial-step heuristic sees F = 0 there and starts with 0.2-1.6 ms, and
-#: the error estimate of a step across that singular start understates its error (the impact peak
-#: was 2e-5 off at rtol 1e-6). The first step's error grows like its length^(1 + d): from 1 us, a
-#: soft contact (d of 0.23-0.3, 0.3x Table 2) still put impact peaks 1.7e-5 and maximum loading
-#: rates up to 29% off (54 and 85 of 2048 random draws); from 1 ns, 1 and 12 (at most 3.4e-4,
-#: all with d < 0.29), for ~3 more steps (the controller grows a step at most 10x per step).
+#: First solver step (s). At touchdown the contact law's x^d (d < 1) has an unbounded derivative,
+#: and the error estimate of a longer first step understates its error (it grows like the step's
+#: length^(1 + d)); 1 ns costs ~3 steps (the evidence: benchmarks/RESULTS.md, notes 14 and 17).
 INITIAL_STEP = 1e-9
 #: ``simulate`` also saves the first FINE_WINDOW s of contact every FINE_DT s (``Run.fine_ts``), for
 #: the metrics of an impact within a few 0.1 ms samples of touchdown (``_metrics._fine_window``):

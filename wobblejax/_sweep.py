@@ -42,22 +42,18 @@ from ._simulate import (
     simulate,
 )
 
-#: rtol of the batch path at the solver's steps (``save_dt=None``); on a save grid it is simulate's
-#: ``DEFAULT_RTOL``. There the metrics polish every feature on the solution, which keeps them within
-#: 1e-5 at rtol 1e-6 (64 random members: impact peak 2.5e-7, maximum loading rate 9.5e-6), more
-#: accurate than this path was at 1e-7 without the polish (5.5e-6, 9.4e-5), in 2/3 of the steps
-#: (benchmarks/RESULTS.md, note 14).
+#: rtol of the batch path at the solver's steps (``save_dt=None``; on a save grid, simulate's
+#: ``DEFAULT_RTOL``): with every feature finished on the solution its metrics stay within 1e-5 here
+#: (the evidence: benchmarks/RESULTS.md, notes 14, 17 and 18; the README's Accuracy section).
 BATCH_RTOL = 1e-6
 
 #: Grid names besides the Body and Shoe fields: touchdown velocity (m/s) and the mass ratios of
 #: section 2, r_lm = m1/m2 at constant m1 + m2 and r_um = m3/m4 at constant m3 + m4.
 UNITS = {**Body.UNITS, **Shoe.UNITS, "v0": "m/s", "r_lm": "", "r_um": ""}
 
-#: Members per device in a chunk when ``chunk_size`` is not given. Each of the ~30 kernels of a
-#: step of the vmapped solve costs a fixed dispatch on the CPU, so larger chunks amortize it; 1024
-#: ran 1.2-1.4x faster than 512 on 2 CPU devices (benchmarks/RESULTS.md, note 13), and 2048 was no
-#: faster (its step buffers, 16 KB a member, outgrow the cache). Smaller batches run in a smaller
-#: power-of-two chunk.
+#: Members per device in a chunk when ``chunk_size`` is not given (larger chunks amortize each
+#: kernel's dispatch; the measurements: benchmarks/RESULTS.md, "Devices and chunk size"). Smaller
+#: batches run in a smaller power-of-two chunk.
 MEMBERS_PER_DEVICE = 1024
 
 #: The batch path saves the state at the solver's own steps (``save_dt=None``): the metrics refine
