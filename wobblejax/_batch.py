@@ -66,9 +66,7 @@ MAX_RECORD_ROWS = 4096
 
 #: rtol factor of the rise to the impact peak (until it is found, or 50 ms): the maximum loading
 #: rate is dF/dt near the x^d singularity of touchdown, more sensitive to the state's error than any
-#: other metric. At rtol 1e-6 throughout, 13 of 2048 random draws (all d < 0.29) missed it by more
-#: than 1e-5 (up to 3.4e-4), 121 their average loading rate; with the rise at 1e-7, 1 (1.4e-5) and
-#: 61, for 1% more steps (benchmarks/RESULTS.md, note 17).
+#: other metric (for 1% more steps; the evidence: benchmarks/RESULTS.md, note 17).
 RISE_RTOL = 0.1
 _CONTROLLER = diffrax.PIDController(rtol=0.0, atol=0.0)  # its defaults: safety, factormin, factormax
 _ERROR_ORDER = Tsit5().error_order(diffrax.ODETerm(vector_field))  # 5, as diffrax's controller uses
