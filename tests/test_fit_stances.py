@@ -51,6 +51,41 @@ def test_recovers_a_known_runner_and_the_touchdown_offsets():
     assert any("toe-off is outside the fit" in n for n in d["notes"])
 
 
+
+@pytest.mark.slow
+def test_the_stance_fits_block_jacobian_equals_forward_mode_over_every_parameter():
+    """``_fit_stances._jacobian`` (each stance's solve carries the shared parameters and its own v0, dt)
+    is the Jacobian that ``jax.jacfwd`` of the residuals gives over every parameter."""
+    import jax
+    import jax.numpy as jnp
+
+    from wobblejax import _fit_stances
+
+    found = wj.stances(_trace())
+    picks = _fit_stances._pick(found, None)
+    ts, fs = _fit_stances._windows(found, picks, 0.03)
+    n = max(len(t) for t in ts)
+    grid = _fit_stances._Grid(t1=0.05, save_dt=_fit_stances.SAVE_DT, n_stances=len(ts))
+    data = {"ts": jnp.asarray(np.array([np.pad(t, (0, n - len(t)), mode="edge") for t in ts])),
+            "grf": jnp.asarray(np.array([np.pad(f, (0, n - len(f))) for f in fs])),
+            "weight": jnp.asarray(np.array([np.pad(np.ones(len(t)), (0, n - len(t))) for t in ts])), "grid": grid}  # fmt: skip
+    params = {k: jnp.asarray(float(v)) for k, v in {**ref.TABLE1, **ref.HARD, "area": 2.0}.items()}
+    params.update({"v0_1": jnp.asarray(0.9), "v0_2": jnp.asarray(1.2), "dt_1": jnp.asarray(0.001),
+                   "dt_2": jnp.asarray(0.003)})  # fmt: skip
+    names = ("k1", "c1", "m1", "v0_1", "v0_2", "dt_1", "dt_2")
+    values = jnp.stack([params[k] for k in names])
+
+    def dense(v):
+        return _fit_stances._residuals({**params, **dict(zip(names, v))}, data)
+
+    r, jac = jax.jit(lambda v: _fit_stances._jacobian({**params, **dict(zip(names, v))}, data, names))(values)
+    np.testing.assert_allclose(r, dense(values), rtol=1e-13, atol=1e-9)
+    expected = jax.jit(jax.jacfwd(dense))(values)
+    scale = np.max(np.abs(expected), axis=0)
+    assert np.all(scale > 0)
+    np.testing.assert_allclose(jac / scale, expected / scale, rtol=0, atol=1e-12)
+    assert np.all(np.asarray(jac)[: n, 4] == 0) and np.all(np.asarray(jac)[n:, 3] == 0)  # v0_2 off stance 1, v0_1 off 2
+
 def test_cli_fit_body_stances_bad_input(tmp_path, capsys):
     path = str(wj.example_trial())
     plot = tmp_path / "f.png"

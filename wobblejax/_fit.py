@@ -295,6 +295,7 @@ class _Config(NamedTuple):
     transforms: tuple[Transform, ...]
     method: Any  # "lm", "lbfgs", or an optax GradientTransformation
     max_iter: int
+    jacobian: Any = None  # (params, data, names) -> (r, J in physical units), or None: jax.jacfwd
 
 
 def _params(u, fixed, cfg: _Config) -> dict[str, jax.Array]:
@@ -311,12 +312,24 @@ def _residual_fn(residuals, cfg, fixed, data):
     return resid
 
 
-def _value_and_jacobian(resid):
-    def fn(u):
-        jac, r = jax.jacfwd(lambda v: (lambda out: (out, out))(resid(v)), has_aux=True)(u)
-        return r, jac
+def _value_and_jacobian(resid, cfg: _Config, fixed, data):
+    """u -> (r, dr/du): forward mode over every free parameter, or the residual function's own
+    structured Jacobian (``fit(jacobian=...)``, in physical units) times each transform's d theta/d u."""
+    if cfg.jacobian is None:
 
-    return fn
+        def fn(u):
+            jac, r = jax.jacfwd(lambda v: (lambda out: (out, out))(resid(v)), has_aux=True)(u)
+            return r, jac
+
+        return fn
+
+    def structured(u):
+        r, jac = cfg.jacobian(_params(u, fixed, cfg), data, cfg.names)
+        scale = jnp.stack([jax.jvp(t.forward, (u[i],), (jnp.ones_like(u[i]),))[1]
+                           for i, t in enumerate(cfg.transforms)])  # fmt: skip
+        return jnp.ravel(r), jac * scale
+
+    return structured
 
 
 def _safe_cost(r):
@@ -351,7 +364,7 @@ def _solve_one(u0, fixed, data, tols, ref_u, ref_info, *, residuals, cfg: _Confi
     """
     ftol, xtol, gtol, abandon_cost, screen, merge = (tols[i] for i in range(6))
     resid = _residual_fn(residuals, cfg, fixed, data)
-    value_and_jac = _value_and_jacobian(resid)
+    value_and_jac = _value_and_jacobian(resid, cfg, fixed, data)
     optimizer = _make_optimizer(cfg.method)
     is_lm = isinstance(cfg.method, str) and cfg.method == "lm"
 
@@ -616,6 +629,7 @@ def fit(
     screen: int = 5,
     merge: float = 1.0,
     progress: Callable[[int, int], None] | None = None,
+    jacobian: Callable | None = None,
 ) -> FitResult:
     """Least-squares fit of ``residuals(params, data)`` over the parameters named in ``init``.
 
@@ -646,17 +660,23 @@ def fit(
             (``du^T F du < merge^2``, F the Fisher information there) is stopped: it is heading for
             the same minimum (``merge=0`` runs every start to convergence).
         progress: called as ``progress(k, n)`` before start k of n (1-based), e.g. for a progress line.
+        jacobian: ``(params, data, names) -> (r, J)``: the residuals and their (N, len(names))
+            Jacobian with respect to the free parameters ``names`` (physical units), where a structure
+            makes it cheaper than forward mode over every parameter (the stance fit: a stance's own v0
+            and dt touch only its rows). Define it at module level, as ``residuals``. Default:
+            ``jax.jacfwd`` of ``residuals``.
 
     Returns:
         A :class:`FitResult`.
     """
     t_start = time.perf_counter()
-    names, tfs, u0s, fixed, data, cfg = _prepare(init, data, transforms, fixed, starts, spread, seed, method, max_iter)
+    names, tfs, u0s, fixed, data, cfg = _prepare(init, data, transforms, fixed, starts, spread, seed, method, max_iter,
+                                                 jacobian)  # fmt: skip
     rows = _run_starts(residuals, u0s, fixed, data, cfg, (ftol, xtol, gtol, abandon, screen, merge), n_obs, progress)
     return _summarise(rows, u0s, names, tfs, fixed, method, n_obs, rcond, time.perf_counter() - t_start)
 
 
-def _prepare(init, data, transforms, fixed, starts, spread, seed, method, max_iter):
+def _prepare(init, data, transforms, fixed, starts, spread, seed, method, max_iter, jacobian):
     """Check the arguments; the names, transforms, starts in u (S, P), fixed values, data as arrays
     and the loop's static configuration."""
     names = tuple(init)
@@ -715,7 +735,7 @@ def _prepare(init, data, transforms, fixed, starts, spread, seed, method, max_it
         lambda leaf: jnp.asarray(leaf) if isinstance(leaf, (int, float, np.ndarray, np.number)) else leaf, data
     )
     _make_optimizer(method)  # validates it
-    cfg = _Config(names, fixed_names, tuple(tfs), method, int(max_iter))
+    cfg = _Config(names, fixed_names, tuple(tfs), method, int(max_iter), jacobian)
     return names, tfs, u0s, fixed, data, cfg
 
 

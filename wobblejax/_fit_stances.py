@@ -53,28 +53,62 @@ class _Grid:
     n_stances: int
 
 
-def _model(params, data):
-    """Model GRF (N) of every stance at its samples, (K, N): the solve of :func:`wobblejax.simulate`
-    (section 2) saved at exactly ``t_j + dt_k`` (no interpolation; before first contact the force is 0)."""
+def _stance_grf(params, v0k, dtk, ts, t1):
+    """Model GRF (N) of one stance at its samples ``ts`` (s since the threshold crossing): the solve
+    of :func:`wobblejax.simulate` (section 2) saved at exactly ``ts + dt_k`` (no interpolation; before
+    first contact the force is 0)."""
     body = Body(**{n: params[n] for n in Body.FIELDS})
     shoe = Shoe(**{n: params[n] for n in Shoe.FIELDS})
-    grid = data["grid"]
-    v0 = jnp.stack([params[f"v0_{k + 1}"] for k in range(grid.n_stances)])
-    dt = jnp.stack([params[f"dt_{k + 1}"] for k in range(grid.n_stances)])
-    area, t1 = jnp.asarray(params["area"], jnp.float64), jnp.asarray(grid.t1, jnp.float64)
+    area = jnp.asarray(params["area"], jnp.float64)
     tols = jnp.asarray(DEFAULT_RTOL, jnp.float64), jnp.asarray(DEFAULT_ATOL, jnp.float64)
+    run = _solve(body, shoe, touchdown_state(v0k), area, jnp.asarray(t1, jnp.float64), *tols, n_save=ts.shape[0],
+                 max_steps=DEFAULT_MAX_STEPS, adjoint=diffrax.ForwardMode(), ts=jnp.maximum(ts + dtk, 0.0))  # fmt: skip
+    return run.grf
 
-    def one(v0k, dtk, ts):
-        run = _solve(body, shoe, touchdown_state(v0k), area, t1, *tols, n_save=ts.shape[0], max_steps=DEFAULT_MAX_STEPS,
-                     adjoint=diffrax.ForwardMode(), ts=jnp.maximum(ts + dtk, 0.0))  # fmt: skip
-        return run.grf
 
-    return jax.vmap(one)(v0, dt, data["ts"])
+def _per_stance(params, n_stances: int):
+    return (jnp.stack([params[f"v0_{k + 1}"] for k in range(n_stances)]),
+            jnp.stack([params[f"dt_{k + 1}"] for k in range(n_stances)]))  # fmt: skip
+
+
+def _model(params, data):
+    """Model GRF (N) of every stance at its samples, (K, N) (``_stance_grf`` of each)."""
+    grid = data["grid"]
+    v0, dt = _per_stance(params, grid.n_stances)
+    return jax.vmap(lambda v0k, dtk, ts: _stance_grf(params, v0k, dtk, ts, grid.t1))(v0, dt, data["ts"])
 
 
 def _residuals(params, data):
     """Weighted GRF residuals (N) of every stance, flattened (K * N,); padding weighs 0."""
     return jnp.ravel(data["weight"] * (_model(params, data) - data["grf"]))
+
+
+def _jacobian(params, data, names):
+    """The residuals and their Jacobian (K * N, len(names)) in physical units, block by block: stance
+    k's rows depend on the shared parameters and on its own v0_k and dt_k only, so each stance's solve
+    carries S + 2 tangents (S shared free parameters) instead of S + 2K (forward mode over every
+    parameter): for K = 81 stances and S = 7, 9 instead of 169."""
+    grid = data["grid"]
+    n_k = grid.n_stances
+    shared = [n for n in names if not (n.startswith("v0_") or n.startswith("dt_"))]
+    v0, dt = _per_stance(params, n_k)
+
+    def one(v0k, dtk, ts, grf, weight):
+        def residual(values, v0k, dtk):
+            return weight * (_stance_grf({**params, **dict(zip(shared, values))}, v0k, dtk, ts, grid.t1) - grf)
+
+        values = jnp.stack([params[n] for n in shared]) if shared else jnp.zeros(0)
+        r = residual(values, v0k, dtk)
+        j_shared, j_v0, j_dt = jax.jacfwd(residual, argnums=(0, 1, 2))(values, v0k, dtk)
+        return r, j_shared, j_v0, j_dt
+
+    r, j_shared, j_v0, j_dt = jax.vmap(one)(v0, dt, data["ts"], data["grf"], data["weight"])  # (K, N), (K, N, S) ...
+    own = jnp.eye(n_k)[:, None, :]  # stance k's rows, column k
+    columns = {n: j_shared[..., i] for i, n in enumerate(shared)}
+    per_v0, per_dt = j_v0[..., None] * own, j_dt[..., None] * own  # (K, N, K)
+    columns.update({f"v0_{k + 1}": per_v0[..., k] for k in range(n_k)})
+    columns.update({f"dt_{k + 1}": per_dt[..., k] for k in range(n_k)})
+    return jnp.ravel(r), jnp.stack([jnp.ravel(columns[n]) for n in names], axis=1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -330,7 +364,7 @@ def fit_stances(
         inits.append(init)
     fixed = {n: v for n, v in base.items() if n not in free and n != "v0"}
     result = _fit.fit(_residuals, inits[0], data, transforms=transforms, fixed=fixed, starts=inits, seed=seed,
-                      max_iter=max_iter, n_obs=int(W.sum()), progress=progress)  # fmt: skip
+                      max_iter=max_iter, n_obs=int(W.sum()), progress=progress, jacobian=_jacobian)  # fmt: skip
     values = dict(base)
     values.update({n: result.values[n] for n in free})
     fitted_body = Body(**{n: values[n] for n in Body.FIELDS})
