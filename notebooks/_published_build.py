@@ -19,8 +19,8 @@ CELLS = [
 Liu & Nigg (2000) report, for the hard shoe and the Table 1 body: an impact peak of **1353 N at about 23 ms**,
 **hard above soft**, the **impact-peak increments** of the section-3 sweeps (v0: up to 222 N; m1: 161 to 172 N;
 m2: up to 86 N; r_lm: up to 126 N; m3: up to 5 N; m4: no effect; r_um: up to 8 N) and a **contact time of
-about 380 ms** (section 4). With Table 1 and Table 2 as printed the model gives 910 N at 8.7 ms and never leaves
-the ground (see `wobblejax reproduce`).
+about 380 ms** (section 4). What the model gives with Table 1 and Table 2 as printed is computed in section 1
+below (and by `wobblejax reproduce`).
 
 Here the differentiable model asks the inverse question: what is the **smallest change to Table 1 and to the
 touchdown velocity v0** that reproduces the reported figures, and which of them can be met **together**?
@@ -39,7 +39,8 @@ touchdown velocity v0** that reproduces the reported figures, and which of them 
   squares, with gradients through diffrax in forward mode. The shoe (Table 2) and A_c = 2 are not changed.
 
 The helper code (targets, features, fit) is in `notebooks/_published_fit.py`. Set `WOBBLEJAX_QUICK=1` for a
-fast run (Fig. 2a targets only, few iterations), as the test suite does; the text below describes the full run.""",
+fast run (Fig. 2a targets only, few iterations), as the test suite does. The conclusions at the end are composed
+from the numbers of the run that produced them (`notebooks/_prose_published.py`).""",
     ),
     (
         "code",
@@ -74,6 +75,7 @@ GROUPS = {"A: Fig. 2a": ("fig2a", "mass")} if QUICK else {
     "D: contact time only": ("mass", "contact"),
 }
 MAX_ITER = 4 if QUICK else 60
+TAU, TAU_LOOSE = 0.5, 2.0  # the penalty scale of the fits, and of the looser fit B of section 3
 t_start = time.perf_counter()
 print("quick mode" if QUICK else "full mode", "| jax", __import__("jax").__version__)""",
     ),
@@ -155,7 +157,7 @@ for label, groups in GROUPS.items():
     tries = [None] + [f[0].values for f in fits.values()]
     best = None
     for start in tries:
-        result, feats = pf.fit_targets(groups, config=CONFIG, max_iter=MAX_ITER, start=start)
+        result, feats = pf.fit_targets(groups, tau=TAU, config=CONFIG, max_iter=MAX_ITER, start=start)
         if best is None or result.cost < best[0].cost:
             best = (result, feats)
     fits[label] = best
@@ -201,7 +203,7 @@ penalty (tau = 2: a factor e^2 = 7.4 costs one sigma):""",
         "code",
         r"""if not QUICK:
     loose, loose_feats = min(
-        (pf.fit_targets(GROUPS["B: Fig. 2a + sweeps"], tau=2.0, config=CONFIG, max_iter=MAX_ITER, start=start)
+        (pf.fit_targets(GROUPS["B: Fig. 2a + sweeps"], tau=TAU_LOOSE, config=CONFIG, max_iter=MAX_ITER, start=start)
          for start in [None] + [r.values for r, _ in fits.values()]),
         key=lambda rf: rf[0].cost,
     )
@@ -250,14 +252,14 @@ for label, ct in contact.items():
         "md",
         r"""## 4. Outside Table 1: the contact law
 
-The time to the impact peak is the most discordant figure. In this model it is set mostly by the lower
-rigid mass and the stiffness of the contact law, which Table 2 (not Table 1) gives. For reference only, and not
-part of the fits above (the question was Table 1 and v0): the Table 1 body on the hard shoe with the contact-area
-factor A_c or the contact law's scale a reduced.""",
+Besides the Table 1 values, the time to the impact peak depends on the stiffness of the contact law, which
+Table 2 (not Table 1) gives. For reference only, and not part of the fits above (the question was Table 1 and
+v0): the Table 1 body on the hard shoe with the contact-area factor A_c or the contact law's scale a reduced.""",
     ),
     (
         "code",
         r"""rows = ["| contact law | impact peak (N) | at (ms) |", "|---|---|---|"]
+contact_law = {}
 for label, shoe, area in [
     ("Table 2 hard, A_c = 2 (as printed)", hard, 2.0),
     ("Table 2 hard, A_c = 1", hard, 1.0),
@@ -266,6 +268,7 @@ for label, shoe, area in [
 ]:
     m = wj.metrics(wj.simulate(wj.Body(), shoe, v0=0.6, t1=pf.SHORT_T1, save_dt=pf.SHORT_DT, area=area))
     peak, at = float(m.impact_peak), 1e3 * float(m.impact_time)
+    contact_law[label] = (peak, at)
     rows.append(f"| {label} | {peak:.0f} | {at:.1f} |" if np.isfinite(peak) else f"| {label} | none in 50 ms | |")
 display(Markdown("\n".join(rows)))
 print(f"notebook wall time {time.perf_counter() - t_start:.0f} s")""",
@@ -282,63 +285,41 @@ for label, (result, feats) in fits.items():
     assert result.cost < 0.5 * np.nansum(r0**2), label  # every fit improves on Table 1
 print("checks passed")""",
     ),
-    ("md", "CONCLUSIONS"),
+    ("code", "CONCLUSIONS"),
 ]
 
+#: The last cell gathers the numbers the conclusions speak of (plain floats, dicts and arrays) ...
+GATHER = r"""# The conclusions, composed from the numbers above by notebooks/_prose_published.py.
+import _prose_published as prose
 
-CONCLUSIONS = """## Conclusions (full run)
-
-**Table 1 as printed** meets 6 of the 14 targets: hard above soft, 75 kg, the largest m1 increment (171 vs 172 N),
-the small m3 and m4 effects, and "still in contact at 350 ms". It misses the headline figure badly (910 N at
-8.7 ms against 1353 N at 23 ms), the v0 increments (302 vs 222 N), m2 (26 vs 86 N) and r_lm (154 vs 126 N), and
-it never leaves the ground.
-
-**Not a single typo.** No one value of Table 1, nor v0, scaled anywhere from 1/10 to 10, brings the hard-shoe
-impact peak near 1353 N *at* 23 ms: the closest are c1 x8 (1382 N at 14 ms) and m1 x2.15 (1383 N at 11 ms).
-A peak as late as 23 ms appears only at small v0, and then it is about 300 N.
-
-**Fig. 2a alone can be met** (fit A, all 4 targets), but only with m1 = 33 kg (x5.4), m4 halved to keep 75 kg,
-and v0 = 0.27 m/s: a far heavier lower rigid mass landing more slowly. That body contradicts Fig. 3a: its m1
-increments are 72-78 N, not 161-172 N.
-
-**The 23 ms time to the impact peak cannot be met together with the sweeps.** With the section-3 increments in
-the fit (B), the m1 increments, m3, m4, r_um and hard > soft are met with moderate changes (the dampers about x2,
-v0 = 0.80 m/s), but the peak stays at 1322 N at 10.7 ms. The v0 increments (304 vs 222 N), the m2 increments
-(101 vs 86 N) and r_lm (138 vs 126 N) stay out of reach. A four times looser penalty (tau = 2) lets the fit
-move much further (k2 x16, k1 x0.35) and the peak still comes at 11.7 ms, so the conflict is between the targets,
-not with the penalty. The model's largest v0 increment is above 222 N in every fit (272-754 N).
-
-**The 380 ms contact time can be reached, but not together with the impact figures.** The passive model leaves
-the ground after 383 ms if it lands much faster (fit D: v0 = 2.0 m/s, c1 x0.6), and then the impact peak is
-2.8 kN at 5 ms. The joint fit (C) leaves the ground too early (324 ms), and only by making k2 44 times stiffer and
-c4 8 times weaker. Even then the peak comes at 11 ms, and the m1, m2 and v0 increments are missed. Section 4 calls
-the 380 ms "estimated"; it does not look like a simulated number of this model with these parameters.
-
-**What the identified parameters say.** The mass sweeps (Fig. 3) nearly match Table 1 as printed, so the printed
-masses agree with them. The outlier is the headline 23 ms. In this model the time to the impact peak is set by m1
-and the contact law: the printed hard shoe with A_c = 2 gives about 9 ms, A_c = 1 gives 13 ms, and a ten times
-smaller a leaves no impact peak within 50 ms (section 4). The likeliest readings are:
-
-* the DADS contact element differed from Table 2 and the printed equation (not a Table 1 change), or
-* the reported figures came from a different simulation than the one Table 1 describes.
-
-Neither a single misprinted Table 1 value nor a different touchdown velocity explains them. **This is a negative
-result: no small change to Table 1 and v0 reproduces the reported figures together.**
-
-Caveats: the optima may be local. Each fit was started from Table 1 and from the earlier fits' optima, and the
-best was kept. The tolerances (sigma), the contact-time surrogate and the penalty scale are choices, stated
-above."""
+inputs = {
+    "quick": QUICK,
+    "table1": table1,
+    "table1_values": dict(pf.TABLE1),
+    "units": {**wj.Body.UNITS, "v0": "m/s"},
+    "window_ms": 1e3 * t1,
+    "table1_contact_ms": 1e3 * contact["Table 1, v0 = 0.6 m/s"],
+    "scan": {name: tuple(np.asarray(a, float) for a in fpt) for name, fpt in scan.items()},
+    "fits": {label: {"groups": GROUPS[label], "values": dict(r.values), "feats": f, "tau": TAU,
+                     "contact_ms": 1e3 * contact[label]} for label, (r, f) in fits.items()},
+    "loose": None if QUICK else {"groups": GROUPS["B: Fig. 2a + sweeps"], "values": dict(loose.values),
+                                 "feats": loose_feats, "tau": TAU_LOOSE},
+    "contact_law": contact_law,
+}"""
+#: ... and displays the text composed from them.
+DISPLAY = r"""
+display(Markdown(prose.figures_conclusions(inputs)))"""
+CONCLUSIONS = GATHER + DISPLAY
 
 
 def build(cells, conclusions: str = "") -> nbformat.NotebookNode:
-    """A notebook of ("md" | "code", source) cells; the markdown cell "CONCLUSIONS" becomes ``conclusions``."""
+    """A notebook of ("md" | "code", source) cells; the cell whose source is "CONCLUSIONS" becomes
+    ``conclusions`` (the code that composes them from the notebook's results)."""
     nb = new_notebook()
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
     for kind, src in cells:
-        if kind == "md":
-            nb.cells.append(new_markdown_cell(conclusions if src == "CONCLUSIONS" else src))
-        else:
-            nb.cells.append(new_code_cell(src))
+        src = conclusions if src == "CONCLUSIONS" else src
+        nb.cells.append(new_markdown_cell(src) if kind == "md" else new_code_cell(src))
     return nb
 
 

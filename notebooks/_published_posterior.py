@@ -21,7 +21,8 @@ differences measure the curvature of the model over the interval.
 
 Data: synthetic, with known truth and 1% Gaussian force noise: two pendulum impacts of the Table 2 hard shoe
 (8.5 kg at 0.8 and 1.2 m/s), and an 80 ms GRF of a Table 1 runner on the hard shoe with k1, c1, k2, c2 free.
-`WOBBLEJAX_QUICK=1` runs a handful of NUTS steps only (for the test suite); the text describes the full run.""",
+`WOBBLEJAX_QUICK=1` runs a handful of NUTS steps only (for the test suite). The conclusions at the end are
+composed from the numbers of the run that produced them (`notebooks/_prose_published.py`).""",
     ),
     (
         "code",
@@ -135,7 +136,8 @@ def compare(result, tfs, pos, truth, units):
         lo, hi = result.ci95[n]
         q = np.percentile(theta[:, i], [2.5, 50, 97.5])
         ratio = (q[2] - q[0]) / (hi - lo)
-        summary[n] = dict(laplace=(lo, hi), nuts=(q[0], q[2]), ratio=ratio, ess=ess(pos[:, i]))
+        summary[n] = dict(laplace=(float(lo), float(hi)), nuts=(float(q[0]), float(q[2])), median=float(q[1]),
+                          ratio=float(ratio), ess=ess(pos[:, i]))
         rows.append(f"| {n} ({units[n]}) | {truth[n]:.4g} | {result.values[n]:.4g} | [{lo:.4g}, {hi:.4g}] | "
                     f"[{q[0]:.4g}, {q[2]:.4g}] | {q[1]:.4g} | {ratio:.2f} | {summary[n]['ess']:.0f} |")
     display(Markdown("\n".join(rows)))
@@ -175,7 +177,7 @@ curves = [PendulumCurve.from_run(wj.pendulum(hard, mass, v), noise=0.01, seed=k,
           for k, v in enumerate((0.8, 1.2))]
 shoe_fit = wj.fit_shoe(curves, mass, starts=4)
 res_s = shoe_fit.result
-print(f"shoe fit: RMSE {res_s.rmse:.2f} N, {res_s.iterations} iterations, {res_s.reason}")
+print(f"shoe fit: RMSE {res_s.rmse:.2f} N, {res_s.iterations} iterations, {res_s.reason}, {res_s.wall_time_s:.1f} s")
 
 # The same data, as fit_shoe passes them to its residual function (padded to a common length).
 impacts = [c.impact(mass) for c in curves]
@@ -192,7 +194,8 @@ logp_s, u_s, tfs_s = log_posterior(_fit.shoe_residuals, res_s, shoe_data)
 assert np.isclose(float(logp_s(u_s)), -0.5 * res_s.dof, rtol=1e-6)  # -cost / s^2 = -(n - P) / 2 at the optimum
 t0 = time.perf_counter()
 pos_s, info_s = run_nuts(logp_s, u_s, res_s.covariance_u)
-print(f"NUTS: {N_SAMPLES} samples after {N_WARM} warm-up, {time.perf_counter() - t0:.0f} s; "
+info_s["wall_s"] = time.perf_counter() - t0
+print(f"NUTS: {N_SAMPLES} samples after {N_WARM} warm-up, {info_s['wall_s']:.0f} s; "
       f"{info_s['steps']:.1f} leapfrog steps per sample, acceptance {info_s['acceptance']:.2f}, "
       f"{info_s['divergent']} divergent")
 truth_s = {n: float(getattr(hard, n)) for n in wj.Shoe.FIELDS}
@@ -212,13 +215,14 @@ k1, c1, k2, c2 fitted with `wj.fit_body` (v0 = 0.6 m/s and the other values know
 ts_b, grf_b = synthetic_grf(wj.Body(), hard, t1=0.08, dt=5e-4, noise=0.01, seed=0)
 body_fit = fit_body(ts_b, grf_b, hard, free=free, init={n: 1.3 * float(getattr(wj.Body(), n)) for n in free}, starts=1)
 res_b = body_fit.result
-print(f"body fit: RMSE {res_b.rmse:.2f} N, {res_b.iterations} iterations, {res_b.reason}")
+print(f"body fit: RMSE {res_b.rmse:.2f} N, {res_b.iterations} iterations, {res_b.reason}, {res_b.wall_time_s:.1f} s")
 body_data = {"ts": jnp.asarray(ts_b), "grf": jnp.asarray(grf_b), "grid": _grid_for(ts_b, None)}
 logp_b, u_b, tfs_b = log_posterior(_grf_residuals, res_b, body_data)
 assert np.isclose(float(logp_b(u_b)), -0.5 * res_b.dof, rtol=1e-6)
 t0 = time.perf_counter()
 pos_b, info_b = run_nuts(logp_b, u_b, res_b.covariance_u, seed=1)
-print(f"NUTS: {N_SAMPLES} samples after {N_WARM} warm-up, {time.perf_counter() - t0:.0f} s; "
+info_b["wall_s"] = time.perf_counter() - t0
+print(f"NUTS: {N_SAMPLES} samples after {N_WARM} warm-up, {info_b['wall_s']:.0f} s; "
       f"{info_b['steps']:.1f} leapfrog steps per sample, acceptance {info_b['acceptance']:.2f}, "
       f"{info_b['divergent']} divergent")
 truth_b = {n: float(getattr(wj.Body(), n)) for n in free}
@@ -229,11 +233,13 @@ plot_marginals(res_b, tfs_b, pos_b, truth_b,
     (
         "code",
         r"""# Posterior correlations beside the Laplace ones (the most correlated pair of each fit).
+pairs = {}
 for label, res, pos in (("shoe", res_s, pos_s), ("body", res_b, pos_b)):
     c_nuts = np.corrcoef(pos.T)
     c_lap = res.correlation
     off = np.abs(np.where(np.eye(len(res.names), dtype=bool), 0, c_lap))
     i, j = np.unravel_index(np.argmax(off), off.shape)
+    pairs[label] = (res.names[i], res.names[j], float(c_lap[i, j]), float(c_nuts[i, j]))
     print(f"{label}: most correlated pair {res.names[i]}-{res.names[j]}: "
           f"Laplace {c_lap[i, j]:+.3f}, NUTS {c_nuts[i, j]:+.3f}")
 if not QUICK:
@@ -242,24 +248,33 @@ if not QUICK:
             assert 0.7 < s["ratio"] < 1.4, (label, n, s)  # the Laplace width is the posterior's, to within 30-40%
 print(f"notebook wall time {time.perf_counter() - t_start:.0f} s")""",
     ),
-    ("md", "CONCLUSIONS"),
+    ("code", "CONCLUSIONS"),
 ]
 
-CONCLUSIONS = """## Conclusions (full run: 1000 NUTS samples after 400 warm-up steps, per fit)
+#: The last cell gathers the numbers the conclusions speak of (plain floats and dicts) ...
+GATHER = r"""# The conclusions, composed from the numbers above by notebooks/_prose_published.py.
+import sys
+sys.path.insert(0, os.path.abspath("") if os.path.basename(os.path.abspath("")) == "notebooks" else "notebooks")
+import _prose_published as prose
 
-* **For these fits the Laplace intervals match the posterior.** For all nine parameters the NUTS 95% interval
-  is within 9% of the Laplace width (ratios 0.91-1.07) and overlaps it almost entirely. The posterior
-  correlations match too (shoe a-b +0.997 / +0.997; body k1-k2 -0.89 / -0.90). There were no divergences, and
-  the effective sample sizes were 570-780 of 1000. The one visible difference: k2 of the body fit (the
-  loosest, about a factor 1.8 wide) has a heavier lower tail, so its NUTS interval [3957, 7336] N/m sits about
-  5-9% below the Laplace one [4356, 7668].
-* **Both cover the truth** for every parameter of both fits (c1 of the body fit sits near the lower edge).
-* **Cost.** The Laplace intervals come free with a fit (milliseconds, warm). NUTS took about 75 s for the
-  shoe (because a and b are nearly collinear, each sample needs about 45 leapfrog steps, each one a pendulum
-  solve with gradients) and about 20 s for the body. For well-determined fits like these the Laplace
-  intervals are enough. NUTS pays off where a fit reports a parameter as poorly determined (e.g. m4 and c4 over
-  the first 30 ms, whose Laplace intervals are unbounded). That case is not sampled here: with a flat prior on
-  log m4 its posterior is improper, so it needs a proper prior first."""
+inputs = {
+    "quick": QUICK,
+    "n_warm": N_WARM,
+    "n_samples": N_SAMPLES,
+    "fits": {
+        label: {"summary": summary, "truth": truth, "units": units, "pair": pairs[label],
+                "nuts_s": info["wall_s"], "steps": info["steps"], "divergent": info["divergent"],
+                "fit_s": res.wall_time_s}
+        for label, summary, truth, units, info, res in (
+            ("shoe", sum_s, truth_s, {**wj.Shoe.UNITS, "b": "-", "d": "-", "e": "-"}, info_s, res_s),
+            ("body", sum_b, truth_b, wj.Body.UNITS, info_b, res_b),
+        )
+    },
+}"""
+#: ... and displays the text composed from them.
+DISPLAY = r"""
+display(Markdown(prose.posterior_conclusions(inputs)))"""
+CONCLUSIONS = GATHER + DISPLAY
 
 
 if __name__ == "__main__":
