@@ -36,7 +36,7 @@ from IPython.display import Image, Markdown, display
 import blackjax
 
 import wobblejax as wj
-from wobblejax import _fit
+from wobblejax import _fit, _fit_shoe
 from wobblejax._config import enable_compilation_cache
 from wobblejax._identify import _grf_residuals, _grid_for, fit_body, synthetic_grf
 from wobblejax._io import PendulumCurve
@@ -187,10 +187,10 @@ for k, (c, (v, t0)) in enumerate(zip(curves, impacts)):
     n = len(c.time)
     ts[k, :n], ts[k, n:] = c.time - t0, c.time[-1] - t0
     force[k, :n], weight[k, :n] = c.force, 1.0
-shoe_data = _fit.ShoeFitData(ts=jnp.asarray(np.maximum(ts, 0)), force=jnp.asarray(force), weight=jnp.asarray(weight),
+shoe_data = _fit_shoe.ShoeFitData(ts=jnp.asarray(np.maximum(ts, 0)), force=jnp.asarray(force), weight=jnp.asarray(weight),
                              v0=jnp.asarray([v for v, _ in impacts]), mass=jnp.asarray(mass), area=jnp.asarray(1.0),
                              rtol=jnp.asarray(1e-8), atol=jnp.asarray(1e-11))
-logp_s, u_s, tfs_s = log_posterior(_fit.shoe_residuals, res_s, shoe_data)
+logp_s, u_s, tfs_s = log_posterior(_fit_shoe.shoe_residuals, res_s, shoe_data)
 assert np.isclose(float(logp_s(u_s)), -0.5 * res_s.dof, rtol=1e-6)  # -cost / s^2 = -(n - P) / 2 at the optimum
 t0 = time.perf_counter()
 pos_s, info_s = run_nuts(logp_s, u_s, res_s.covariance_u)
