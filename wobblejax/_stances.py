@@ -189,7 +189,8 @@ class Stances:
         """Mean, SD, min and max of every metric over the stances (SI keys), and the counts."""
         out = {"n_stances": len(self.stances), "n_dropped": len(self.dropped), "threshold_N": self.threshold,
                "release_N": self.release, "body_weight_N": self.body_weight_N,
-               "feet": "one foot" if self.one_foot else "both feet on one plate",
+               "feet": ("one foot" if self.one_foot else "both feet on one plate") if math.isfinite(self.body_weight_N)
+               else "not known (fewer than 3 stances)",
                "normalised_by_N": self.bw_N if math.isfinite(self.bw_N) else None,
                "normalised_by": self.bw_source}  # fmt: skip
         if self.mass is not None:
