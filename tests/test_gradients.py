@@ -238,3 +238,40 @@ def test_cli_bad_input_is_one_line_and_writes_nothing(argv, message, tmp_path, c
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
     assert list(tmp_path.iterdir()) == [], "nothing may be written on bad input"
+
+
+def _ref_contact_time(p, t1):
+    """The first return of the reference's GRF to zero after its impact peak (brentq on the dense
+    DOP853 solution, xtol 1e-15 s)."""
+    body, shoe = {k: p[k] for k in ref.TABLE1}, {k: p[k] for k in ref.HARD}
+    ts, force, _, dense, body, shoe, area = ref.solve(body, shoe, p["v0"], t1=t1, dt=t1 / 20000)
+    peak = int(np.argmax(force > 0.5 * force.max()))
+    k = peak + int(np.argmax((force[peak:-1] > 0) & (force[peak + 1 :] <= 0)))
+    assert force[k] > 0 >= force[k + 1], "the reference case must take off"
+    f_at = ref._force_at(dense, shoe, area)
+    return brentq(lambda t: f_at(t) - 1e-9, ts[k], ts[k + 1], xtol=1e-15)
+
+
+# A member of the wide random draws whose foot leaves the ground at 216 ms as x1 returns to 0 (b > 1:
+# F ~ x1^b there, a root of order b, whose Newton step on F gave 1/b of the derivative, 0.76 of it).
+LATE_TAKE_OFF = (dict(m1=8.2157, m2=14.8116, m3=16.1791, m4=40.7923, k1=14369.7, k2=13369.5, k3=13601.5,
+                      k4=19187.9, k5=47162.4, c1=92.8035, c2=379.994, c4=2058.6),
+                 dict(a=832112.0, b=1.31439, c=16112.3, d=2.04319, e=2.04647), 2.21346)  # fmt: skip
+
+
+@pytest.mark.slow
+def test_contact_time_and_its_derivatives_where_x1_returns_to_zero():
+    """The take-off's time (bisection on the solution) and its derivatives (the implicit derivative of
+    the simple root, here x1's) against the reference's root and its central differences."""
+    body, shoe, v0 = LATE_TAKE_OFF
+    base, t1 = {**body, **shoe, "v0": v0}, 0.25
+    value, d_body, d_shoe, d_v0 = gradient(wj.Body(**body), wj.Shoe(**shoe), v0, "contact_time", **TIGHT)
+    expected = _ref_contact_time(base, t1)
+    assert abs(float(value) - expected) < 10e-9, (float(value), expected)
+    for p in ("m1", "k1", "c1", "a", "b", "c", "d", "e", "v0"):
+        h = FD_STEP * abs(base[p])
+        up, down = _ref_contact_time({**base, p: base[p] + h}, t1), _ref_contact_time({**base, p: base[p] - h}, t1)
+        fd = (up - down) / (2 * h)
+        got = float(d_v0 if p == "v0" else getattr(d_body if p in ref.TABLE1 else d_shoe, p))
+        allowed = REL_TOL * abs(fd) + ELASTICITY_TOL * expected / abs(base[p])
+        assert abs(got - fd) <= allowed, f"d contact_time / d {p}: {got!r} vs finite differences {fd!r}"

@@ -11,6 +11,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from ._contact import unclipped_contact_force
 from ._model import ground_force, vector_field
 from ._names import METRIC_KEYS as METRIC_KEYS  # JSON/CSV names of the metrics, in SI units
 from ._simulate import Run
@@ -388,7 +389,8 @@ def _take_off(run: Run, f, allowed):
     """First return of F to zero among the allowed samples: (time (s), found).
 
     Found on the solution inside the interval: bisection (each trial state one Tsit5 step from the
-    sample before, ``_state_at``), then a Newton step from its last point with F > 0; near take-off F
+    sample before, ``_state_at``), then a Newton step from its last point with F > 0, on x1 or on the
+    unclipped law, whichever has the simple root there (and so the right derivative); near take-off F
     is far from a polynomial (F ~ x^b as x1 -> 0, a cusp where v1 changes sign if e < 1), and the root
     of its Taylor series at the sample was up to 13 us off on 0.1 ms samples (2.7 ms on a batch's
     3.6 ms step). The search runs on stopped gradients; the derivative is the root's (``_implicit``)."""
@@ -398,7 +400,6 @@ def _take_off(run: Run, f, allowed):
     i_off, took_off = _first(lands & allowed)
     t0 = ts[i_off]
     h = ts[jnp.minimum(i_off + 1, ts.shape[0] - 1)] - t0  # samples may be unevenly spaced
-    force, rate = _flow_derivatives(run)[:2]
     still = jax.lax.stop_gradient(run)
     force_s = _flow_derivatives(still)[0]
 
@@ -408,13 +409,20 @@ def _take_off(run: Run, f, allowed):
         positive = force_s(_state_at(still, i_off, t0 + mid)) > 0
         return jnp.where(positive, mid, lo), jnp.where(positive, hi, mid)
 
-    def newton(tau):
-        y = _state_at(run, i_off, t0 + tau)
-        f_tau, df_tau = force(y), rate(y)
-        return -f_tau / jnp.where(df_tau < 0, df_tau, -1.0)
-
     lo, hi = jax.lax.fori_loop(0, BISECTIONS, halve, jax.lax.stop_gradient((jnp.zeros_like(h), h)))
-    tau = jax.lax.stop_gradient(jnp.clip(lo + newton(lo), lo, hi))
+    # The foot leaves the ground one of two ways: x1 returns to 0 (F ~ x1^b there, a root of order b:
+    # Newton on F would give 1/b of the root's derivative), or the damping term cancels the elastic
+    # one at x1 > 0 (a simple root of the unclipped law). The bracket's far end tells which.
+    through_ground = _state_at(still, i_off, t0 + hi)[0] <= 0
+
+    def newton(tau, run=run):  # a Newton step on the function whose simple root the take-off is
+        y = _state_at(run, i_off, t0 + tau)
+        law = lambda y: unclipped_contact_force(y[0], y[4], run.shoe, run.area)  # noqa: E731
+        value, slope = jax.jvp(law, (y,), (vector_field(0.0, y, (run.body, run.shoe, run.area)),))
+        value, slope = jnp.where(through_ground, y[0], value), jnp.where(through_ground, y[4], slope)
+        return -value / jax.lax.stop_gradient(jnp.where(slope < 0, slope, -1.0))
+
+    tau = jax.lax.stop_gradient(jnp.clip(lo + newton(lo, still), lo, hi))
     tau = _implicit(tau, newton(tau), 0.0, jax.lax.stop_gradient(h))
     return t0 + tau, took_off
 
