@@ -217,6 +217,81 @@ per member on one core at rtol 1e-6: XLA's batched arithmetic is not the limit; 
    states stacked, F and its derivatives at all of them at once, then the Hermite/Newton arithmetic), which
    would cut most of the 158 us; fewer carried arrays per iteration (the tracking's ~30% of the loop).
 
+17. **Accuracy on wide random draws** (issue 15, 2026-12-16, fourth session; `/tmp` scripts, not kept). 2048
+   members, every field 0.3-3x Tables 1-2 (b, d, e at most 4), v0 0.05-3 m/s, numpy seed 7, compared with the
+   batch at rtol 1e-10 (363 members whose "active peak" is a second touchdown left out, as in the README).
+   Before, the batch at its rtol 1e-6: impact peaks off by more than 1e-5 in 54 members, maximum loading rates
+   in 85 (up to 84%), contact times by more than 10 us in 14 (up to 2.7 ms), 5 impact peaks reported at
+   50.5-51.4 ms, 1 active peak the smaller of two maxima; `simulate` missed 10 impact peaks that came before
+   its first 0.1 ms sample and was 1.1e-4 high on an impact peak next to a cusp (e < 1). Each cause and fix:
+   (a) the first step: its error grows like its length^(1 + d), so from 1 us a soft contact (d < 0.3) was off;
+   `INITIAL_STEP` 1 ns (impact peaks 54 -> 1, maximum loading rates 85 -> 12, +3 steps); (b) the rise to the
+   impact peak at rtol/10 in the batch (`RISE_RTOL`): the maximum loading rate is dF/dt near the x^d
+   singularity (12 -> 1, average loading rates 121 -> 61, +1% steps: 605.5 -> 611.9 a member); (c) the
+   take-off by bisection on the solution inside its step (24 halvings, each one Tsit5 step from the step's
+   start) instead of a Taylor root at the step's start (14 -> 0, worst 0.13 us); (d) the impact window on the
+   time of the maximum (the cubic Hermite of the step in the loop, the refined time in `simulate`), not of the
+   step or sample interval it starts in; (e) the largest active maximum compared by the cubic's maximum, not
+   the step ends; (f) in `simulate`, touchdown counts as rising (dF/dt is computed as 0 there), the geometric
+   head of the fine samples starts at 1 ns (the 20% level of a d = 0.23 impact at 72 us comes at ~30 ns), the
+   fine samples are saved on every save grid (a 10 us grid had none: 32% high), and the fine window's impact
+   peak is polished on the solution. What remains is in the README (Accuracy): flat maxima, whose times no
+   practical rtol pins to 10 us (active times beyond 10 us at rtol 1e-6 / 3e-7 / 1e-7 with the old code: 235 /
+   108 / 36 of 2003, values within 1e-5), and shoulders of 0.01-0.2 N that one tolerance sees and another does
+   not. Lowering the batch's rtol to 3e-7 (1.11x the steps here) was the previous note's open decision: not
+   taken, since it fixes neither kind. Cost in time: none measurable: 2048 of these members
+   at 1024 a chunk, best of 3 after a warm-up, one version after the other on the quiet machine: 22.2 s before,
+   19.8 s after (602.6 and 611.9 steps a member; the bisection replaces the take-off's d2F/dt2).
+
+18. **Maxima on the solution, and the property test in the suite** (issue 15, 2026-12-16, fifth session;
+   `/tmp` scripts, not kept; same 2048 members as note 17). The member a fresh clone's property-test run had
+   found (b = 0.51, e = 1.81, v0 = 2.31 m/s: the batch's impact peak 2.1e-5 high, 1.9 us early): where v1
+   changes sign, sign(v)|v|^e (e < 2) has an unbounded second derivative, and the Newton step on F's
+   Taylor series about the interpolant's estimate went astray in a 3.7 us step. Every maximum (the batch's
+   two, `simulate`'s impact and active peaks on its grid and the fine window's impact peak) is now found by
+   bisection on the sign of dF/dt on the solution (24 halvings, each one Tsit5 step from the interval's
+   start, like the take-off), then one Newton step kept inside the bracket (without it two devices' results
+   differed by 3e-11 in a time: a trial's sign flipped by one ulp), F taken at that state. `simulate`'s grid
+   maxima had not been polished at all (the 0.1 ms interpolant was thought accurate enough): an impact peak
+   at 3 ms next to an e = 0.69 cusp was 2.5e-5 low, an active peak at 1 ms with b = 0.65 1.9e-5 low. Against
+   the batch at rtol 1e-10, `simulate`'s average loading rates off by more than 1e-5 fell from 156 to 3 and
+   its active times beyond 10 us from 96 to 37 (its peak times are now the solution's, not the
+   interpolant's); the batch's average loading rates from 61 to 3, its active peaks from 6 to 3 (the
+   README's table). A take-off inside `simulate`'s fine window counts where the grid saw none (a 72 us
+   flight between the 0.9 and 1.0 ms samples). Cost: a reverse-mode gradient of the impact peak, first
+   call with the persistent cache off: 55.6 s before, 59.6 s after (+7%; the curvature in the root's
+   derivative is not differentiated); the batch's 2048 members: 14.6 s at rtol 1e-6, 17.2 s at 1e-7 (warm,
+   1024 a chunk). The property test had failed in a fresh clone and passed here because hypothesis also
+   draws literal constants of the local modules imported so far, which under xdist depend on the tests a
+   worker ran first; it now imports every module first. At the batch's rtol 1e-6 it found global errors of
+   1-2e-5 (active peaks near 0.2 s): the test compares the two paths at one rtol (simulate's 1e-7), the
+   README states the default's numbers. BATCH_RTOL stays 1e-6: 1e-7 would cost 1.18x here.
+
+19. **Two leads measured and not adopted** (issue 11, 2026-12-17; `/tmp` scripts, not kept). One core
+   (`taskset`), quiet machine (load ~1), 2048 hard-shoe members, v0 0.2-1.2 m/s, one XLA device, process CPU
+   time, best of 5. Where the time goes: the loop 163 ms (966 ns a member-step, 82.4 steps), the refinement
+   151 ms, of which the bisections are ~100 ms (none: 48 ms). The numba kernel on the same core: 10,690
+   simulations/s (192 ms for 2048), so the loop alone runs at 1.18x numba and loop plus refinement at 0.61x.
+   (a) **A bracketed Newton search instead of the 24 halvings** (Newton on dF/dt = 0 for the maxima, on the
+   unclipped law or x1 for the take-off, a trial outside the bracket bisecting, done when the bracket is
+   below 1e-10 of the step): results equal to the bisections' to 1e-12 in values and 7e-5 us in times on the
+   2048 wide draws (4 configurations); 4085 of the 4096 maxima needed 3 evaluations, but others 7, 8 and 28
+   (an impact peak at v0 = 0.28 m/s beside the v1 sign change). Under `vmap` a while-loop runs until its
+   slowest member is done, so the refinement took 235-256 ms instead of 151. A fixed count of iterations
+   cannot keep the bracket's guarantee. What would keep it and gain: Newton for every member, then the
+   bisection only for the few not converged, gathered into a small array (not built).
+   (b) **XLA recomputing cheap arithmetic.** The issue's prototype (eight `(B,)` arrays, no features)
+   compiles to 5,089 arithmetic ops per member and iteration, where a step needs ~900. XLA fuses a cheap
+   elementwise producer into every consumer, so each stage's state is recomputed in each fusion that reads
+   it. Dividing each stage's increment by `1 / dt` instead of multiplying by `dt` (a division is an
+   "expensive" op, which XLA does not duplicate) cut that to 1,960 ops (88 fusions instead of 48). It ran
+   1.25-1.5x faster at B = 256-2048: 17,000 simulations/s at 512-1024 a call, 1.6x the numba kernel on the
+   same core, against 12,000 without it. The package's loop (state `(8, B)`, each stage stacked) counts
+   1,619 ops per member-iteration (each weighted by its rows), is not duplicated, and the same change made no
+   difference there (201-217 ms against 227 ms, within the noise). So on this machine the `(8, B)` loop
+   already runs at the prototype's speed, and a struct-of-arrays loop with the division would gain ~1.3x on
+   the integration alone.
+
 **Against the goals**: the table above is the measurement. The numba kernel was given the same step-based peak
 extraction (its fastest form) as well as the grid form; the ratio in the first rows is against the faster one.
 Both now run at rtol 1e-6, and wobblejax needs fewer steps than the kernel (Tsit5 against Dormand-Prince, the

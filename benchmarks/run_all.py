@@ -1,12 +1,14 @@
 """Run every benchmark and collect their sections into benchmarks/RESULTS.md.
 
     python benchmarks/run_all.py            # sweeps, gradients, shoe fit, commands (about 20 min on 2 cores)
+    python benchmarks/run_all.py --collect  # only rebuild RESULTS.md from the section files
 
 Each benchmark also runs alone and rewrites its own section file (results_*.md).
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import subprocess
 import sys
@@ -37,7 +39,9 @@ def collect() -> None:
 
 
 if __name__ == "__main__":
-    if sys.argv[1:] == ["--collect"]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--collect", action="store_true", help="only collect the section files into RESULTS.md")
+    if parser.parse_args().collect:
         collect()
         sys.exit(0)
     sys.exit(main())
