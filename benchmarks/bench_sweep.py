@@ -291,6 +291,14 @@ per member on one core at rtol 1e-6: XLA's batched arithmetic is not the limit; 
    difference there (201-217 ms against 227 ms, within the noise). So on this machine the `(8, B)` loop
    already runs at the prototype's speed, and a struct-of-arrays loop with the division would gain ~1.3x on
    the integration alone.
+   (c) **Found on the way, fixed**: the contact time's derivative came from a Newton step on F, whose root is
+   of order b where the foot leaves as x1 returns to 0 (F ~ x1^b): 1/b of the right derivative (0.76 of it
+   for a wide-draw member with b = 1.31, against the reference's central differences). It now comes from
+   x1 there and from the unclipped law where the damping term cancels the elastic one at x1 > 0, each a
+   simple root (`tests/test_gradients.py`, red before). Left open: for a member of the second kind (b = 1.22,
+   d = 0.32, take-off at 243 ms) every derivative is 7.2e-5 larger than the central differences, the same
+   factor for all 17 inputs, so the slope of the implicit derivative, or the reference's root, is off by
+   that much; the reference's root by events on the unclipped equations gave the same differences.
 
 **Against the goals**: the table above is the measurement. The numba kernel was given the same step-based peak
 extraction (its fastest form) as well as the grid form; the ratio in the first rows is against the faster one.
