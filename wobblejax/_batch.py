@@ -43,7 +43,7 @@ from ._contact import contact_force
 from ._metrics import (
     IMPACT_WINDOW,
     LOADING_BAND,
-    _crossing,
+    _band_edges,
     _derivatives_at,
     _flow_derivatives,
     _polish,
@@ -229,7 +229,7 @@ def _peak_in_step(t0, h, y0, body, shoe, area):
     ends = _run(jnp.stack([t0, t0 + h]), jnp.stack([y0, _state_at(start, 0, t0 + h)]), body, shoe, area)
     at = _derivatives_at(ends)
     found = _refine_max(ends.ts, jnp.int32(0), lambda k: at(k)[:3])
-    ((time, value),) = _polish_maxima(ends, _flow_derivatives(ends), found)
+    ((time, value),) = _polish_maxima(ends, found)
     return time, value
 
 
@@ -238,17 +238,16 @@ def _max_loading_rate(record, impact_peak, impact_end, body, shoe, area, rows: i
     (``_metrics_one``'s band edges, interior maximum and polish, at the recorded samples)."""
     ts, f, df, states = record[:, 0], record[:, 1], record[:, 2], record[:, 3:]
     run = _run(ts, states, body, shoe, area, grf=f)
-    fns = _flow_derivatives(run)
+    curvature = _flow_derivatives(run)[2]
     idx = jnp.arange(ts.shape[0])
     valid = idx < rows  # row `rows` took the writes past the record's end
-    ddf_at = lambda k: jax.vmap(fns[2])(states[jnp.clip(k, 0, rows - 1)])  # noqa: E731
+    ddf_at = lambda k: jax.vmap(curvature)(states[jnp.clip(k, 0, rows - 1)])  # noqa: E731
     # Intervals [i, i+1] of the rise up to the impact peak's step (a repeated sample never crosses).
     rise = (idx < rows - 1) & (ts < impact_end)
     lo, hi = LOADING_BAND
-    t_lo, _, has_lo, i_lo = _crossing(ts, f, df, ddf_at, lo * impact_peak, rise)
-    t_hi, _, has_hi, i_hi = _crossing(ts, f, df, ddf_at, hi * impact_peak, rise)
+    (t_lo, t_hi), _, (has_lo, has_hi), (i_lo, i_hi) = _band_edges(ts, f, df, ddf_at, impact_peak, rise)
     level = jnp.stack([lo * impact_peak, hi * impact_peak])
-    t_edge, _, rate_edge = jax.vmap(lambda *a: _polish(run, fns, *a, order=0))(
+    t_edge, _, rate_edge = jax.vmap(lambda *a: _polish(run, *a, order=0))(
         jnp.stack([i_lo, i_hi]), jnp.stack([t_lo, t_hi]), level
     )
     (t_lo, t_hi), (rate_lo, rate_hi) = t_edge, jnp.where(jnp.stack([has_lo, has_hi]), rate_edge, -jnp.inf)
@@ -264,7 +263,7 @@ def _max_loading_rate(record, impact_peak, impact_end, body, shoe, area, rows: i
     t_in, rate_in, i, bracketed = _refine_max(near.ts, jnp.int32(1), lambda k: at(k)[1:])
     inside = lambda t, rate: jnp.where((t >= t_lo) & (t <= t_hi), rate, -jnp.inf)  # noqa: E731
     rate_in = inside(t_in, rate_in)
-    t_polished, _, rate_polished = _polish(near, fns, i, t_in, order=2, target=0.0)
+    t_polished, _, rate_polished = _polish(near, i, t_in, order=2, target=0.0)
     rate_polished = inside(t_polished, rate_polished)
     rate_in = jnp.where(bracketed, rate_polished, jnp.maximum(rate_in, rate_polished))
     rate_in = jnp.where(jnp.any(in_band), jnp.maximum(rate_in, df[j]), -jnp.inf)

@@ -60,23 +60,42 @@ class Metrics(eqx.Module):
 
 
 @functools.partial(jax.jit, static_argnums=0)
-def _flow_derivative(order: int, y, body, shoe, area):
-    """The ``order``-th time derivative (0-3) of F at one state (8,) along the vector field (exact).
+def _flow_series(n: int, y, body, shoe, area):
+    """(F, dF/dt, ..., d^(n-1)F/dt^(n-1)) at one state (8,), the time derivatives along the vector
+    field (exact), from one nested jvp: each level's primal outputs are the orders below its own, so
+    the lower orders come free with the highest (traced order by order, they were traced again).
 
-    One jitted function per order, so every call site of the metrics reuses one traced (and, under
-    differentiation, one linearized) program instead of tracing the nested jvps again: the metrics'
-    program is a tenth of the size it would be inlined."""
+    Jitted per ``n``, so every call site of the metrics reuses one traced (and, under
+    differentiation, one linearized) program instead of tracing the nested jvps again."""
     args = (body, shoe, area)
-    fn = lambda y: ground_force(y, body, shoe, area)  # noqa: E731
-    for _ in range(order):
-        fn = (lambda g: lambda y: jax.jvp(g, (y,), (vector_field(0.0, y, args),))[1])(fn)
+
+    def next_order(series):
+        def fn(y):
+            out, tangent = jax.jvp(series, (y,), (vector_field(0.0, y, args),))
+            return out + (tangent[-1],)
+
+        return fn
+
+    fn = lambda y: (ground_force(y, body, shoe, area),)  # noqa: E731
+    for _ in range(n - 1):
+        fn = next_order(fn)
     return fn(y)
 
 
+def _series(run: Run, n: int):
+    """The function of one state (8,) returning (F, ..., d^(n-1)F/dt^(n-1)) for ``run``'s model."""
+    return functools.partial(_flow_series, n, body=run.body, shoe=run.shoe, area=run.area)
+
+
 def _flow_derivatives(run: Run):
-    """Functions of one state (8,): F and its 1st to 3rd time derivatives along the vector field (exact)."""
-    return tuple(functools.partial(_flow_derivative, order, body=run.body, shoe=run.shoe, area=run.area)
-                 for order in range(4))  # fmt: skip
+    """Functions of one state (8,): F and its 1st to 3rd time derivatives along the vector field
+    (exact), one a function (for a call site that needs one order; several orders at one state:
+    ``_series``)."""
+    return tuple(functools.partial(_one_order, run, order) for order in range(4))
+
+
+def _one_order(run: Run, order: int, y):
+    return _series(run, order + 1)(y)[order]
 
 
 def _derivatives_at(run: Run):
@@ -85,12 +104,11 @@ def _derivatives_at(run: Run):
     The metrics detect features from F and dF/dt at every sample, and need the higher derivatives
     only at the few samples that bracket them: computing those there alone is most of the cost saved.
     """
-    fns = _flow_derivatives(run)
+    series = _series(run, 4)
     n = run.states.shape[0]
 
     def at(k):
-        y = run.states[jnp.clip(k, 0, n - 1)]
-        return tuple(jax.vmap(fn)(y) for fn in fns)
+        return jax.vmap(series)(run.states[jnp.clip(k, 0, n - 1)])
 
     return at
 
@@ -111,9 +129,7 @@ def _search(step, s, args, iterations: int):
     """``iterations`` of ``s = step(s, *args)`` on stopped gradients: the search carries no derivative
     (see ``_implicit``), which keeps the metrics' derivative programs small."""
     s, args = jax.lax.stop_gradient((s, args))
-    for _ in range(iterations):
-        s = step(s, *args)
-    return s
+    return jax.lax.fori_loop(0, iterations, lambda _, s: step(s, *args), s)
 
 
 def _implicit(s, correction, lo=0.0, hi=1.0):
@@ -172,7 +188,7 @@ def _state_at(run: Run, i, t):
     return y1
 
 
-def _polish(run: Run, fns, i, t_est, target, order: int):
+def _polish(run: Run, i, t_est, target, order: int):
     """Polish a feature found on the interpolant of samples [i, i+1] near t_est (s).
 
     Solves ``d^order F / dt^order = target`` (order 0: where F crosses a level; order 2, target 0:
@@ -186,7 +202,7 @@ def _polish(run: Run, fns, i, t_est, target, order: int):
     """
     y = _state_at(run, i, t_est)
     n = 4 if order == 0 else order + 2  # how many derivatives of F (from the 0th) the series uses
-    derivatives = [fn(y) for fn in fns[:n]]
+    derivatives = _series(run, n)(y)
 
     def taylor(k, tau, derivatives=derivatives):  # d^k F / dt^k at t_est + tau
         return sum(derivatives[k + m] * tau**m / math.factorial(m) for m in range(n - k))
@@ -206,7 +222,7 @@ def _polish(run: Run, fns, i, t_est, target, order: int):
 BISECTIONS = 24
 
 
-def _polish_maxima(run: Run, fns, *found):
+def _polish_maxima(run: Run, *found):
     """Maxima of F found by ``_refine_max`` (time, value, interval, bracketed), finished on the
     solution in one vmapped call (one traced copy of the step: compile time); a maximum its interval
     did not bracket keeps the interpolant's (time, value). Returns [(time, value), ...].
@@ -218,9 +234,8 @@ def _polish_maxima(run: Run, fns, *found):
     reported a value 2.1e-5 above the maximum (b = 0.51, e = 1.81 at 2.3 m/s, a 3.7 us step). The
     search runs on stopped gradients; the time's derivative is the root's (``_implicit``)."""
     t, f, i, bracketed = (jnp.stack(column) for column in zip(*found, strict=True))
-    force, rate, curvature = fns[:3]
     still = jax.lax.stop_gradient(run)
-    rate_s, curvature_s = _flow_derivatives(still)[1:3]
+    rate_s = _flow_derivatives(still)[1]
 
     def one(i):
         t0 = run.ts[i]
@@ -232,21 +247,21 @@ def _polish_maxima(run: Run, fns, *found):
             rising = rate_s(_state_at(still, i, t0 + mid)) > 0
             return jnp.where(rising, mid, lo), jnp.where(rising, hi, mid)
 
-        def newton(tau, run, rate, curvature):  # a Newton step on dF/dt = 0 at the solution
-            y = _state_at(run, i, t0 + tau)
-            bend = jax.lax.stop_gradient(curvature(y))
-            return -rate(y) / jnp.where(bend < 0, bend, -1.0), y
+        def newton(tau, run):  # a Newton step on dF/dt = 0 at the solution, and F there
+            force, rate, curvature = _series(run, 3)(_state_at(run, i, t0 + tau))
+            bend = jax.lax.stop_gradient(curvature)
+            return -rate / jnp.where(bend < 0, bend, -1.0), force
 
         lo, hi = jax.lax.fori_loop(0, BISECTIONS, halve, jax.lax.stop_gradient((jnp.zeros_like(h), h)))
         # One Newton step from the bracket's middle, kept inside it: the time to rounding, not to
         # the bracket's width (which a one-ulp difference in a trial's sign could shift).
         mid = 0.5 * (lo + hi)
-        tau = jnp.clip(mid + newton(mid, still, rate_s, curvature_s)[0], lo, hi)
+        tau = jnp.clip(mid + newton(mid, still)[0], lo, hi)
         # The root's derivative is -(d rate) / curvature (rate = 0 there): the curvature's own
         # derivative is not needed, and not differentiating it keeps the gradient programs small.
-        correction, y = newton(tau, run, rate, curvature)
+        correction, force = newton(tau, run)
         tau = _implicit(tau, correction, 0.0, jax.lax.stop_gradient(h))
-        return t0 + tau, force(y)  # dF/dt = 0 there: the time's derivative does not move F
+        return t0 + tau, force  # dF/dt = 0 there: the time's derivative does not move F
 
     polished_t, polished_f = jax.vmap(one)(i)
     times, values = jnp.where(bracketed, polished_t, t), jnp.where(bracketed, polished_f, f)
@@ -277,6 +292,13 @@ def _crossing(ts, f, df, ddf_at, level, allowed):
     return ts[i] + s * h, jnp.where(found, _polyval(slope, s) / h, -jnp.inf), found, i
 
 
+def _band_edges(ts, f, df, ddf_at, impact_peak, allowed):
+    """``_crossing`` of the loading band's two levels (20% and 80% of ``impact_peak``), in one
+    vmapped call (one traced copy: compile time); each output stacked (20%, 80%)."""
+    levels = jnp.asarray(LOADING_BAND) * impact_peak
+    return jax.vmap(lambda level: _crossing(ts, f, df, ddf_at, level, allowed))(levels)
+
+
 def _rises(f, df):
     """Where F rises at each sample: dF/dt > 0, and at touchdown (sample 0, x1 = 0, where dF/dt is
     computed as 0 though x^d makes it unbounded) wherever F rises to the next sample: an impact peak
@@ -295,9 +317,7 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
     samples far apart (the batch path saves at the solver's steps); on a save grid (0.1 ms in
     ``simulate``) the interpolant is accurate there (and the fine window covers an early impact)."""
     ts = run.ts
-    fns = _flow_derivatives(run)
-    d1 = fns[1]
-    f, df = run.grf, jax.vmap(d1)(run.states)
+    f, df = run.grf, jax.vmap(_flow_derivatives(run)[1])(run.states)
     at = _derivatives_at(run)
     peak_at = lambda k: (f[jnp.clip(k, 0, f.shape[0] - 1)], df[jnp.clip(k, 0, f.shape[0] - 1)], at(k)[2])  # noqa: E731
     rate_at = lambda k: at(k)[1:]  # dF/dt, its slope and curvature  # noqa: E731
@@ -325,7 +345,7 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
     # Both maxima finished on the solution, on any save grid: with e < 1 (a cusp where v1 changes
     # sign) or a sharp maximum the 0.1 ms grid's interpolant was 2-2.5e-5 off (an impact peak at
     # 3 ms with e = 0.7; an active peak at 1 ms with b = 0.65).
-    impact, active = _polish_maxima(run, fns, impact, active)
+    impact, active = _polish_maxima(run, impact, active)
     (impact_time, impact_peak, *_), (active_time, active_peak, *_) = impact, active
 
     # Loading rates up to the impact peak. The largest dF/dt over the 20-80% band is the largest of:
@@ -333,12 +353,12 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
     # step), and an interior maximum of dF/dt inside the band.
     lo, hi = LOADING_BAND
     rising = idx < jnp.where(f[i_imp + 1] > f[i_imp], i_imp + 1, i_imp)
-    t_lo, rate_lo, has_lo, i_lo = _crossing(ts, f, df, ddf_at, lo * impact_peak, rising)
-    t_hi, rate_hi, has_hi, i_hi = _crossing(ts, f, df, ddf_at, hi * impact_peak, rising)
+    edges = _band_edges(ts, f, df, ddf_at, impact_peak, rising)
+    (t_lo, t_hi), (rate_lo, rate_hi), (has_lo, has_hi), (i_lo, i_hi) = edges
     if polish:
         i, t_edge = jnp.stack([i_lo, i_hi]), jnp.stack([t_lo, t_hi])
         level = jnp.stack([lo * impact_peak, hi * impact_peak])
-        t_edge, _, rate_edge = jax.vmap(lambda *a: _polish(run, fns, *a, order=0))(i, t_edge, level)
+        t_edge, _, rate_edge = jax.vmap(lambda *a: _polish(run, *a, order=0))(i, t_edge, level)
         (t_lo, t_hi), (rate_lo, rate_hi) = t_edge, jnp.where(jnp.stack([has_lo, has_hi]), rate_edge, -jnp.inf)
     in_band = (ts >= t_lo) & (ts <= t_hi)
     j_rate = jnp.argmax(jnp.where(in_band, df, -jnp.inf))
@@ -350,7 +370,7 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
     inside = lambda t, rate: jnp.where((t >= t_lo) & (t <= t_hi), rate, -jnp.inf)  # noqa: E731
     rate_in = inside(t_in, rate_in)
     if polish:
-        t_polished, _, rate_polished = _polish(run, fns, i, t_in, order=2, target=0.0)
+        t_polished, _, rate_polished = _polish(run, i, t_in, order=2, target=0.0)
         rate_polished = inside(t_polished, rate_polished)
         rate_in = jnp.where(bracketed, rate_polished, jnp.maximum(rate_in, rate_polished))
     if run.fine_ts is not None:  # the grid's candidates after the fine window, for _fine_window
@@ -367,7 +387,7 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
 
     if run.fine_ts is not None:
         grid = (impact_time, impact_peak, max_rate, rate_late, contact_time)
-        impact_time, impact_peak, max_rate, contact_time, took_off = _fine_window(run, fns, has_imp, took_off, *grid)
+        impact_time, impact_peak, max_rate, contact_time, took_off = _fine_window(run, has_imp, took_off, *grid)
 
     ok = run.status == 0
     has_imp, has_act, took_off = has_imp & ok, has_act & ok, took_off & ok
@@ -427,7 +447,7 @@ def _take_off(run: Run, f, allowed):
     return t0 + tau, took_off
 
 
-def _fine_window(run: Run, fns, has_imp, took_off, impact_time, impact_peak, max_rate, rate_late, contact_time):
+def _fine_window(run: Run, has_imp, took_off, impact_time, impact_peak, max_rate, rate_late, contact_time):
     """The impact peak, its time, the maximum loading rate and the contact time (and whether the
     foot took off) again on ``run.fine_ts`` (``simulate`` saves the first 2 ms of contact there,
     ``FINE_DT`` apart), where they lie inside that window.
@@ -443,7 +463,7 @@ def _fine_window(run: Run, fns, has_imp, took_off, impact_time, impact_peak, max
     ts, states = run.fine_ts, run.fine_states
     n = ts.shape[0]
     # Every derivative at every fine sample, once: one traced copy of each (compile time of gradients).
-    derivatives = tuple(jax.vmap(fn)(states) for fn in fns)
+    derivatives = jax.vmap(_series(run, 4))(states)
     f, df = derivatives[0], derivatives[1]
     at = lambda k: tuple(d[jnp.clip(k, 0, n - 1)] for d in derivatives)  # noqa: E731
     peak_at = lambda k: (f[jnp.clip(k, 0, n - 1)], df[jnp.clip(k, 0, n - 1)], at(k)[2])  # noqa: E731
@@ -454,11 +474,11 @@ def _fine_window(run: Run, fns, has_imp, took_off, impact_time, impact_peak, max
     # Polished on the solution: with e < 1 the damping term's |v|^e has an unbounded derivative where
     # v1 changes sign, just after the maximum, which the interpolant does not follow (Shoe(b=0.52,
     # e=0.5) at 1 m/s: 1.1e-4 high on 10 us samples).
-    ((t_fine, peak_fine),) = _polish_maxima(fine, fns, _refine_max(ts, j_imp, peak_at))
+    ((t_fine, peak_fine),) = _polish_maxima(fine, _refine_max(ts, j_imp, peak_at))
     inside = has_imp & found & (i_imp + 2 < n)  # the peak, with a sample after it, in the window
     impact_time, impact_peak = jnp.where(inside, t_fine, impact_time), jnp.where(inside, peak_fine, impact_peak)
     rising = jnp.where(inside, jnp.arange(n) < j_imp, True)  # an impact after the window: all still rise
-    rate, has_lo, has_hi = _band_rate(fine, fns, f, df, at, impact_peak, rising)
+    rate, has_lo, has_hi = _band_rate(fine, f, df, at, impact_peak, rising)
     rate = jnp.where(inside & has_hi, rate, jnp.maximum(rate, rate_late))
     # A take-off in the window is the first, whether the grid saw it or not: a flight of 72 us
     # between the 0.9 and 1.0 ms samples (m1, m2 at 0.3x Table 1) was missed on the grid.
@@ -468,7 +488,7 @@ def _fine_window(run: Run, fns, has_imp, took_off, impact_time, impact_peak, max
     return impact_time, impact_peak, jnp.where(has_imp & has_lo, rate, max_rate), contact_time, took_off | off_fine
 
 
-def _band_rate(run: Run, fns, f, df, at, impact_peak, rising):
+def _band_rate(run: Run, f, df, at, impact_peak, rising):
     """The largest dF/dt over the part of the 20-80% band of the rise that ``run``'s samples cover
     (to their end if the 80% level is not among them), whether the 20% and 80% levels were found.
 
@@ -479,11 +499,10 @@ def _band_rate(run: Run, fns, f, df, at, impact_peak, rising):
     ts = run.ts
     lo, hi = LOADING_BAND
     ddf_at = lambda k: at(k)[2]  # noqa: E731
-    t_lo, _, has_lo, i_lo = _crossing(ts, f, df, ddf_at, lo * impact_peak, rising)
-    t_hi, _, has_hi, i_hi = _crossing(ts, f, df, ddf_at, hi * impact_peak, rising)
+    (t_lo, t_hi), _, (has_lo, has_hi), (i_lo, i_hi) = _band_edges(ts, f, df, ddf_at, impact_peak, rising)
     i, t_edge = jnp.stack([i_lo, i_hi]), jnp.stack([t_lo, t_hi])
     level = jnp.stack([lo * impact_peak, hi * impact_peak])
-    t_edge, _, rate_edge = jax.vmap(lambda *a: _polish(run, fns, *a, order=0))(i, t_edge, level)
+    t_edge, _, rate_edge = jax.vmap(lambda *a: _polish(run, *a, order=0))(i, t_edge, level)
     (t_lo, t_hi), (rate_lo, rate_hi) = t_edge, jnp.where(jnp.stack([has_lo, has_hi]), rate_edge, -jnp.inf)
     t_hi = jnp.where(has_hi, t_hi, jnp.inf)
     in_band = (ts >= t_lo) & (ts <= t_hi)

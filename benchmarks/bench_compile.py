@@ -1,0 +1,152 @@
+"""Compile times of the programs that first runs and the test suite pay for, written to
+benchmarks/results_compile.md.
+
+Each program is traced, lowered and compiled in a fresh process with every cache off
+(``WOBBLEJAX_PROGRAM_CACHE=0``, no persistent compilation cache), one program a process, one after
+the other: the times are what a first run of a command, a fresh notebook kernel or a test worker
+pays. Also the size of the optimized program (XLA instructions): a stored compile loads in a time
+that grows with it (``wobblejax/_programs.py``; 2.0-2.4 s for the simulate command's program of
+~46,000 instructions, most of it building the module from its proto).
+
+Run: ``python benchmarks/bench_compile.py [--only NAME ...]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).parent
+ROOT = HERE.parent
+
+#: name -> (what it is, the function of (body, shoe) that is jitted)
+PROGRAMS = {
+    "metrics": "`wj.metrics(wj.simulate(...))` in one jit (hard shoe, v0 0.6 m/s, 0.25 s, 0.1 ms grid)",
+    "simulate": "`wj.simulate(...)` alone, same settings (the solve without the metrics)",
+    "grad impact peak": "`jax.grad` of the impact peak with respect to the Body (reverse mode, through the metrics)",
+    "grad max loading rate": "`jax.grad` of the maximum loading rate with respect to the Body",
+    "gradient (forward)": "`wj.gradient(...)`: the impact peak's 18 derivatives, forward mode (the default)",
+    "batch": "`wj.simulate_batch` of 8 members (the loop and its refinement): first call minus a second",
+}
+
+#: Measured by hand before this script existed (same machine, quiet, jax 0.10.2), for the history.
+NOTES = """\
+- 2026-12-17, session 8: the metrics' flow derivatives (F, dF/dt, ... at one state) became one nested jvp that
+  returns every order at once (`_metrics._flow_series`; before, each order was traced apart, and a site needing
+  orders 0-3 traced 1 + 2 + 3 + 4 levels of jvp), and the metrics' Newton searches a `fori_loop` (they were
+  unrolled Python loops of 3-8 steps). Before -> after, one process each, quiet machine: metrics 27.5 -> 22.3 s
+  compile (60,635 -> 53,922 lines of optimized HLO), the impact peak's `jax.grad` 193 -> 134 s
+  (278,705 -> 240,069 lines), the batch's first call 32.7 -> 33.0 s (unchanged). Numbers equal to 1e-15 relative (the impact peak of Table 1 / soft shoe 668.2309788005241 N
+  before and after).
+"""
+
+CHILD = r"""
+import json, sys, time
+import jax, numpy as np
+import wobblejax as wj
+from wobblejax._sensitivity import gradient
+
+name = sys.argv[1]
+body, shoe = wj.Body(), wj.Shoe.hard()
+run = lambda b, s: wj.simulate(b, s, v0=0.6, t1=0.25)
+programs = {
+    "metrics": lambda b, s: wj.metrics(run(b, s)),
+    "simulate": lambda b, s: run(b, s).grf,
+    "grad impact peak": jax.grad(lambda b, s: wj.metrics(run(b, s)).impact_peak),
+    "grad max loading rate": jax.grad(lambda b, s: wj.metrics(run(b, s)).max_loading_rate),
+    "gradient (forward)": lambda b, s: gradient(b, s, 0.6),
+}
+out = {}
+if name == "batch":
+    v0s = np.linspace(0.3, 1.0, 8)
+    clock = time.perf_counter()
+    wj.simulate_batch(body, shoe, v0s=v0s, progress=False)
+    first = time.perf_counter() - clock
+    clock = time.perf_counter()
+    wj.simulate_batch(body, shoe, v0s=v0s, progress=False)
+    out = dict(total=first - (time.perf_counter() - clock))
+else:
+    clock = time.perf_counter()
+    lowered = jax.jit(programs[name]).lower(body, shoe)
+    out["lower"] = time.perf_counter() - clock
+    clock = time.perf_counter()
+    compiled = lowered.compile()
+    out["compile"] = time.perf_counter() - clock
+    text = compiled.as_text()
+    out["instructions"] = sum(1 for line in text.splitlines() if " = " in line and not line.lstrip().startswith("//"))
+    jax.block_until_ready(compiled(body, shoe))
+print("RESULT " + json.dumps(out))
+"""
+
+
+def measure(name: str) -> dict:
+    env = dict(os.environ, WOBBLEJAX_PROGRAM_CACHE="0", JAX_ENABLE_COMPILATION_CACHE="false", JAX_PLATFORMS="cpu")
+    env.pop("XLA_FLAGS", None)  # one device, as an API user gets
+    done = subprocess.run([sys.executable, "-c", CHILD, name], env=env, cwd=ROOT, capture_output=True, text=True)
+    lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
+    if done.returncode != 0 or not lines:
+        raise RuntimeError(f"{name}: the child failed (rc {done.returncode}): {done.stderr.strip()[-400:]}")
+    return json.loads(lines[-1][len("RESULT "):])
+
+
+def _git() -> str:
+    done = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+    return done.stdout.strip() or "unknown"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", nargs="+", choices=sorted(PROGRAMS), help="measure these programs only")
+    args = parser.parse_args(argv)
+    names = args.only or list(PROGRAMS)
+    import jax
+
+    load_before = os.getloadavg()
+    started = datetime.datetime.now(datetime.timezone.utc)
+    rows = []
+    for name in names:
+        print(f"compiling {name} ...", file=sys.stderr, flush=True)
+        clock = time.perf_counter()
+        found = measure(name)
+        print(f"  {time.perf_counter() - clock:.0f} s", file=sys.stderr, flush=True)
+        rows.append((name, found))
+    load_after = os.getloadavg()
+
+    lines = [
+        "# Compile times (first runs, fresh kernels, test workers)",
+        "",
+        f"Written by `python benchmarks/bench_compile.py` on {started:%Y-%m-%d %H:%M} UTC.",
+        "",
+        f"- machine: {platform.machine()}, {os.cpu_count()} cores ({platform.system()} {platform.release()}); load "
+        f"average (1, 5, 15 min) {', '.join(f'{x:.1f}' for x in load_before)} at the start, "
+        f"{', '.join(f'{x:.1f}' for x in load_after)} at the end",
+        f"- jax {jax.__version__}, Python {platform.python_version()}; git {_git()}",
+        "- each program in a fresh process, one device, every cache off; one process at a time",
+        "",
+        "| program | what | trace and lower | compile | optimized instructions |",
+        "|---|---|---:|---:|---:|",
+    ]
+    for name, found in rows:
+        if "total" in found:
+            lines.append(f"| {name} | {PROGRAMS[name]} | {found['total']:.1f} s (trace, lower and compile) | | |")
+        else:
+            lines.append(f"| {name} | {PROGRAMS[name]} | {found['lower']:.1f} s | {found['compile']:.1f} s | "
+                         f"{found['instructions']:,} |")  # fmt: skip
+    lines += ["", "History:", "", NOTES.rstrip(), ""]
+    target = HERE / "results_compile.md"
+    tmp = target.with_suffix(".md.tmp")
+    tmp.write_text("\n".join(lines))
+    os.replace(tmp, target)
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
