@@ -5,8 +5,8 @@ Each program is traced, lowered and compiled in a fresh process with every cache
 (``WOBBLEJAX_PROGRAM_CACHE=0``, no persistent compilation cache), one program a process, one after
 the other: the times are what a first run of a command, a fresh notebook kernel or a test worker
 pays. Also the size of the optimized program (XLA instructions): a stored compile loads in a time
-that grows with it (``wobblejax/_programs.py``; 2.0-2.4 s for the simulate command's program of
-~46,000 instructions, most of it building the module from its proto).
+that grows with it (``wobblejax/_programs.py``: the simulate command's program, metrics included,
+took 2.0-2.4 s to deserialize at 419a1b9, most of it rebuilding the HLO module from its proto).
 
 Run: ``python benchmarks/bench_compile.py [--only NAME ...]``.
 """
@@ -36,15 +36,18 @@ PROGRAMS = {
     "batch": "`wj.simulate_batch` of 8 members (the loop and its refinement): first call minus a second",
 }
 
-#: Measured by hand before this script existed (same machine, quiet, jax 0.10.2), for the history.
+#: What changed the figures, measured by this script (an A/B: the commit before and after, same machine).
 NOTES = """\
-- 2026-12-17, session 8: the metrics' flow derivatives (F, dF/dt, ... at one state) became one nested jvp that
-  returns every order at once (`_metrics._flow_series`; before, each order was traced apart, and a site needing
-  orders 0-3 traced 1 + 2 + 3 + 4 levels of jvp), and the metrics' Newton searches a `fori_loop` (they were
-  unrolled Python loops of 3-8 steps). Before -> after, one process each, quiet machine: metrics 27.5 -> 22.3 s
-  compile (60,635 -> 53,922 lines of optimized HLO), the impact peak's `jax.grad` 193 -> 134 s
-  (278,705 -> 240,069 lines), the batch's first call 32.7 -> 33.0 s (unchanged). Numbers equal to 1e-15 relative (the impact peak of Table 1 / soft shoe 668.2309788005241 N
-  before and after).
+- 2026-12-17, session 8, 419a1b9 -> 022e2d7 (2-core box, quiet: load 0.1-1.6): the metrics' time derivatives of F
+  at one state became one nested jvp returning every order (`_metrics._flow_series`; before, each order was
+  traced apart, so a site needing orders 0-3 traced 1 + 2 + 3 + 4 levels of jvp), the metrics' Newton searches a
+  `fori_loop` (unrolled Python loops of 3-8 steps before), and the loading band's two edges one vmapped call.
+  Before -> after, compile (trace and lower) and optimized instructions: metrics 24.0 -> 22.2 s (11.0 -> 8.5 s),
+  44,288 -> 35,769; grad of the impact peak 49.0 -> 47.8 s (31.4 -> 25.5 s), 74,597 -> 69,304; grad of the maximum
+  loading rate 145.5 -> 98.4 s (32.6 -> 30.1 s), 157,167 -> 121,183; forward-mode gradient 33.9 -> 25.8 s
+  (26.0 -> 23.2 s), 54,348 -> 48,074; the batch's first call 26.5 -> 23.7 s; simulate alone unchanged (2.3-2.6 s).
+  The suite on a fresh clone (`.ci/run`, empty HOME, quiet): 35.8 -> 29.6 min of tests. Values unchanged to
+  rounding (the suite's references, tight tolerances; Table 1 / soft shoe impact peak 668.2309788005241 N both).
 """
 
 CHILD = r"""
@@ -109,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     import jax
 
     load_before = os.getloadavg()
-    started = datetime.datetime.now(datetime.timezone.utc)
+    started = datetime.datetime.now(datetime.UTC)
     rows = []
     for name in names:
         print(f"compiling {name} ...", file=sys.stderr, flush=True)

@@ -1,6 +1,6 @@
 """Run every benchmark and collect their sections into benchmarks/RESULTS.md.
 
-    python benchmarks/run_all.py            # sweeps, gradients, shoe fit, commands (about 20 min on 2 cores)
+    python benchmarks/run_all.py            # sweeps, gradients, shoe fit, commands, compiles (about 30 min on 2 cores)
     python benchmarks/run_all.py --collect  # only rebuild RESULTS.md from the section files
 
 Each benchmark also runs alone and rewrites its own section file (results_*.md).
@@ -16,7 +16,8 @@ from pathlib import Path
 
 HERE = Path(__file__).parent
 SECTIONS = [("bench_sweep.py", "results_sweep.md"), ("bench_gradients.py", "results_gradients.md"),
-            ("bench_fit.py", "results_fit.md"), ("bench_commands.py", "results_commands.md")]  # fmt: skip
+            ("bench_fit.py", "results_fit.md"), ("bench_commands.py", "results_commands.md"),
+            ("bench_compile.py", "results_compile.md")]  # fmt: skip
 
 
 def main() -> int:
