@@ -182,8 +182,12 @@ def _state_at(run: Run, i, t):
     were 1.3 ms apart, and the quintic Hermite interpolant missed the peak by 1.7e-4
     (benchmarks/RESULTS.md, note 14). The metrics find a feature on the interpolant, then polish it.
     """
+    return _step(run, run.ts[i], run.states[i], t)
+
+
+def _step(run: Run, t0, y0, t):
+    """The state at time t (s) by one Tsit5 step from the state y0 (8,) at t0, in ``run``'s model."""
     args = (run.body, run.shoe, run.area)
-    t0, y0 = run.ts[i], run.states[i]
     y1, *_ = Tsit5().step(diffrax.ODETerm(vector_field), t0, t, y0, args, vector_field(t0, y0, args), False)
     return y1
 
@@ -233,22 +237,39 @@ def _polish_maxima(run: Run, *found):
     derivative as v1 changes sign, and Newton on F's Taylor series there went 1.9 us astray and
     reported a value 2.1e-5 above the maximum (b = 0.51, e = 1.81 at 2.3 m/s, a 3.7 us step). The
     search runs on stopped gradients; the time's derivative is the root's (``_implicit``)."""
-    t, f, i, bracketed = (jnp.stack(column) for column in zip(*found, strict=True))
+    times, values = _polish_found(run, [(run, maximum) for maximum in found])
+    return list(zip(times, values, strict=True))
+
+
+def _polish_found(model: Run, pairs):
+    """``_polish_maxima_in`` of [(run, (time, value, i, bracketed)), ...]: maxima found on the
+    samples of several runs of one model (the grid and the fine window), in one call."""
+    t0 = jnp.stack([run.ts[found[2]] for run, found in pairs])
+    h = jnp.stack([run.ts[found[2] + 1] - run.ts[found[2]] for run, found in pairs])
+    y0 = jnp.stack([run.states[found[2]] for run, found in pairs])
+    t, f, bracketed = (jnp.stack([found[k] for _, found in pairs]) for k in (0, 1, 3))
+    return _polish_maxima_in(model, t0, h, y0, t, f, bracketed)
+
+
+def _polish_maxima_in(run: Run, t0, h, y0, t, f, bracketed):
+    """``_polish_maxima`` of maxima given by their intervals (stacked): start t0 (s), length h (s),
+    state y0 (k, 8) at t0, and the interpolant's (time, value, bracketed); the intervals may come
+    from different grids of one model (``_metrics_one``: the 0.1 ms grid and the fine window, in one
+    vmapped call: one traced copy of the search). Returns (times, values)."""
     still = jax.lax.stop_gradient(run)
     rate_s = _flow_derivatives(still)[1]
 
-    def one(i):
-        t0 = run.ts[i]
-        h = run.ts[i + 1] - t0
+    def one(t0, h, y0):
+        t0_s, y0_s = jax.lax.stop_gradient((t0, y0))
 
         def halve(_, bracket):
             lo, hi = bracket
             mid = 0.5 * (lo + hi)
-            rising = rate_s(_state_at(still, i, t0 + mid)) > 0
+            rising = rate_s(_step(still, t0_s, y0_s, t0 + mid)) > 0
             return jnp.where(rising, mid, lo), jnp.where(rising, hi, mid)
 
-        def newton(tau, run):  # a Newton step on dF/dt = 0 at the solution, and F there
-            force, rate, curvature = _series(run, 3)(_state_at(run, i, t0 + tau))
+        def newton(tau, run, t0x, y0x):  # a Newton step on dF/dt = 0 at the solution, and F there
+            force, rate, curvature = _series(run, 3)(_step(run, t0x, y0x, t0 + tau))
             bend = jax.lax.stop_gradient(curvature)
             return -rate / jnp.where(bend < 0, bend, -1.0), force
 
@@ -256,16 +277,15 @@ def _polish_maxima(run: Run, *found):
         # One Newton step from the bracket's middle, kept inside it: the time to rounding, not to
         # the bracket's width (which a one-ulp difference in a trial's sign could shift).
         mid = 0.5 * (lo + hi)
-        tau = jnp.clip(mid + newton(mid, still)[0], lo, hi)
+        tau = jnp.clip(mid + newton(mid, still, t0_s, y0_s)[0], lo, hi)
         # The root's derivative is -(d rate) / curvature (rate = 0 there): the curvature's own
         # derivative is not needed, and not differentiating it keeps the gradient programs small.
-        correction, force = newton(tau, run)
+        correction, force = newton(tau, run, t0, y0)
         tau = _implicit(tau, correction, 0.0, jax.lax.stop_gradient(h))
         return t0 + tau, force  # dF/dt = 0 there: the time's derivative does not move F
 
-    polished_t, polished_f = jax.vmap(one)(i)
-    times, values = jnp.where(bracketed, polished_t, t), jnp.where(bracketed, polished_f, f)
-    return list(zip(times, values, strict=True))
+    polished_t, polished_f = jax.vmap(one)(t0, h, y0)
+    return jnp.where(bracketed, polished_t, t), jnp.where(bracketed, polished_f, f)
 
 
 def _crossing(ts, f, df, ddf_at, level, allowed):
@@ -344,9 +364,12 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
     active = _refine_max(ts, j_act, peak_at)
     # Both maxima finished on the solution, on any save grid: with e < 1 (a cusp where v1 changes
     # sign) or a sharp maximum the 0.1 ms grid's interpolant was 2-2.5e-5 off (an impact peak at
-    # 3 ms with e = 0.7; an active peak at 1 ms with b = 0.65).
-    impact, active = _polish_maxima(run, impact, active)
-    (impact_time, impact_peak, *_), (active_time, active_peak, *_) = impact, active
+    # 3 ms with e = 0.7; an active peak at 1 ms with b = 0.65). The fine window's impact with them,
+    # in one call (one traced copy of the search: compile time).
+    window = None if run.fine_ts is None else _fine_samples(run)
+    found = [(run, impact), (run, active)] + ([] if window is None else [(window["run"], window["impact"])])
+    times, values = _polish_found(run, found)
+    (impact_time, active_time), (impact_peak, active_peak) = times[:2], values[:2]
 
     # Loading rates up to the impact peak. The largest dF/dt over the 20-80% band is the largest of:
     # the slope where F crosses each band edge (located, not sampled, so independent of the save
@@ -382,12 +405,19 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
     max_rate = jnp.maximum(jnp.maximum(rate_lo, rate_hi), rate_in)
     max_rate = jnp.where(has_lo & has_hi, max_rate, nan)
 
-    # Take-off: the GRF returns to zero after the impact; found on the solution (bisection).
-    contact_time, took_off = _take_off(run, f, idx > jnp.where(has_imp, i_imp, 0))
+    # Take-off: the GRF returns to zero after the impact; found on the solution (bisection), with the
+    # fine window's first landing after its impact in the same vmapped call.
+    i_off, took_off = _landing(ts, f, idx > jnp.where(has_imp, i_imp, 0))
+    starts = [(ts, run.states, i_off)] + ([] if window is None else [(run.fine_ts, run.fine_states, window["i_off"])])
+    t0, h = (jnp.stack(column) for column in zip(*(_interval(t, i) for t, _, i in starts), strict=True))
+    y0 = jnp.stack([states[i] for _, states, i in starts])
+    offs = jax.vmap(lambda t0, h, y0: _take_off_in(run, t0, h, y0))(t0, h, y0)
+    contact_time = offs[0]
 
-    if run.fine_ts is not None:
+    if window is not None:
         grid = (impact_time, impact_peak, max_rate, rate_late, contact_time)
-        impact_time, impact_peak, max_rate, contact_time, took_off = _fine_window(run, has_imp, took_off, *grid)
+        impact_time, impact_peak, max_rate, contact_time, took_off = _fine_window(
+            window, times[2], values[2], offs[1], has_imp, took_off, *grid)
 
     ok = run.status == 0
     has_imp, has_act, took_off = has_imp & ok, has_act & ok, took_off & ok
@@ -414,52 +444,60 @@ def _take_off(run: Run, f, allowed):
     is far from a polynomial (F ~ x^b as x1 -> 0, a cusp where v1 changes sign if e < 1), and the root
     of its Taylor series at the sample was up to 13 us off on 0.1 ms samples (2.7 ms on a batch's
     3.6 ms step). The search runs on stopped gradients; the derivative is the root's (``_implicit``)."""
-    ts = run.ts
+    i_off, took_off = _landing(run.ts, f, allowed)
+    t0, h = _interval(run.ts, i_off)
+    return _take_off_in(run, t0, h, run.states[i_off]), took_off
+
+
+def _landing(ts, f, allowed):
+    """The first allowed sample after which F returns to zero, and whether there is one."""
     lands = (f[:-1] > 0) & (f[1:] <= 0)
-    lands = jnp.concatenate([lands, jnp.zeros(1, bool)])
-    i_off, took_off = _first(lands & allowed)
-    t0 = ts[i_off]
-    h = ts[jnp.minimum(i_off + 1, ts.shape[0] - 1)] - t0  # samples may be unevenly spaced
+    return _first(jnp.concatenate([lands, jnp.zeros(1, bool)]) & allowed)
+
+
+def _interval(ts, i):
+    """Start (s) and length (s) of the interval after sample i (0 after the last: samples may be
+    unevenly spaced)."""
+    return ts[i], ts[jnp.minimum(i + 1, ts.shape[0] - 1)] - ts[i]
+
+
+def _take_off_in(run: Run, t0, h, y0):
+    """The time (s) F returns to zero inside the interval [t0, t0 + h] that starts at state y0 (8,),
+    in ``run``'s model (``_take_off``'s search; vmapped over intervals of several grids in
+    ``_metrics_one``)."""
     still = jax.lax.stop_gradient(run)
+    t0_s, y0_s = jax.lax.stop_gradient((t0, y0))
     force_s = _flow_derivatives(still)[0]
 
     def halve(_, bracket):
         lo, hi = bracket
         mid = 0.5 * (lo + hi)
-        positive = force_s(_state_at(still, i_off, t0 + mid)) > 0
+        positive = force_s(_step(still, t0_s, y0_s, t0 + mid)) > 0
         return jnp.where(positive, mid, lo), jnp.where(positive, hi, mid)
 
     lo, hi = jax.lax.fori_loop(0, BISECTIONS, halve, jax.lax.stop_gradient((jnp.zeros_like(h), h)))
     # The foot leaves the ground one of two ways: x1 returns to 0 (F ~ x1^b there, a root of order b:
     # Newton on F would give 1/b of the root's derivative), or the damping term cancels the elastic
     # one at x1 > 0 (a simple root of the unclipped law). The bracket's far end tells which.
-    through_ground = _state_at(still, i_off, t0 + hi)[0] <= 0
+    through_ground = _step(still, t0_s, y0_s, t0 + hi)[0] <= 0
 
-    def newton(tau, run=run):  # a Newton step on the function whose simple root the take-off is
-        y = _state_at(run, i_off, t0 + tau)
+    def newton(tau, run, t0x, y0x):  # a Newton step on the function whose simple root the take-off is
+        y = _step(run, t0x, y0x, t0 + tau)
         law = lambda y: unclipped_contact_force(y[0], y[4], run.shoe, run.area)  # noqa: E731
         value, slope = jax.jvp(law, (y,), (vector_field(0.0, y, (run.body, run.shoe, run.area)),))
         value, slope = jnp.where(through_ground, y[0], value), jnp.where(through_ground, y[4], slope)
         return -value / jax.lax.stop_gradient(jnp.where(slope < 0, slope, -1.0))
 
-    tau = jax.lax.stop_gradient(jnp.clip(lo + newton(lo, still), lo, hi))
-    tau = _implicit(tau, newton(tau), 0.0, jax.lax.stop_gradient(h))
-    return t0 + tau, took_off
+    tau = jax.lax.stop_gradient(jnp.clip(lo + newton(lo, still, t0_s, y0_s), lo, hi))
+    tau = _implicit(tau, newton(tau, run, t0, y0), 0.0, jax.lax.stop_gradient(h))
+    return t0 + tau
 
 
-def _fine_window(run: Run, has_imp, took_off, impact_time, impact_peak, max_rate, rate_late, contact_time):
-    """The impact peak, its time, the maximum loading rate and the contact time (and whether the
-    foot took off) again on ``run.fine_ts`` (``simulate`` saves the first 2 ms of contact there,
-    ``FINE_DT`` apart), where they lie inside that window.
-
-    When the impact comes within a few samples of touchdown the grid's interpolant cannot follow the
-    rise (``x^d``, d < 1, has unbounded derivatives at touchdown): with the impact at 0.75 ms the
-    maximum loading rate was 76% off on the 0.1 ms grid, and within 1.5e-7 on 10 us samples. A
-    feature outside the window keeps the grid's value (its rise spans many samples there). The
-    loading band is taken here wherever its 20% edge lies in the window, even with the impact after
-    it (d = 0.5625 at 1 m/s: 20% inside the first 0.1 ms, the impact at 3.8 ms; the grid alone was
-    1.2e-4 low), with the grid's candidates after the window (``rate_late``).
-    """
+def _fine_samples(run: Run) -> dict:
+    """What the fine window's samples (``run.fine_ts``: ``simulate`` saves the first 2 ms of contact
+    there, ``FINE_DT`` apart) show before anything is polished: the impact peak on their
+    interpolant and the first landing after it. ``_metrics_one`` polishes these with the grid's
+    (one vmapped call each); ``_fine_window`` takes what lies inside the window."""
     ts, states = run.fine_ts, run.fine_states
     n = ts.shape[0]
     # Every derivative at every fine sample, once: one traced copy of each (compile time of gradients).
@@ -470,20 +508,38 @@ def _fine_window(run: Run, has_imp, took_off, impact_time, impact_peak, max_rate
     rising_then_falling = jnp.concatenate([_rises(f, df)[:-1] & (df[1:] <= 0), jnp.zeros(1, bool)])
     i_imp, found = _first(rising_then_falling)
     j_imp = jnp.where(f[i_imp + 1] > f[i_imp], i_imp + 1, i_imp)
-    fine = eqx.tree_at(lambda r: (r.ts, r.states), run, (ts, states))
-    # Polished on the solution: with e < 1 the damping term's |v|^e has an unbounded derivative where
-    # v1 changes sign, just after the maximum, which the interpolant does not follow (Shoe(b=0.52,
-    # e=0.5) at 1 m/s: 1.1e-4 high on 10 us samples).
-    ((t_fine, peak_fine),) = _polish_maxima(fine, _refine_max(ts, j_imp, peak_at))
-    inside = has_imp & found & (i_imp + 2 < n)  # the peak, with a sample after it, in the window
+    i_off, lands = _landing(ts, f, jnp.arange(n) > i_imp)
+    return dict(run=eqx.tree_at(lambda r: (r.ts, r.states), run, (ts, states)), f=f, df=df, at=at, i_imp=i_imp,
+                found=found, j_imp=j_imp, impact=_refine_max(ts, j_imp, peak_at), i_off=i_off, lands=lands)  # fmt: skip
+
+
+def _fine_window(window: dict, t_fine, peak_fine, t_off, has_imp, took_off, impact_time, impact_peak, max_rate,
+                 rate_late, contact_time):  # fmt: skip
+    """The impact peak, its time, the maximum loading rate and the contact time (and whether the
+    foot took off) again on the fine window's samples (``_fine_samples``; the impact polished at
+    ``t_fine``, ``peak_fine``, the landing's take-off at ``t_off``), where they lie inside it.
+
+    When the impact comes within a few samples of touchdown the grid's interpolant cannot follow the
+    rise (``x^d``, d < 1, has unbounded derivatives at touchdown): with the impact at 0.75 ms the
+    maximum loading rate was 76% off on the 0.1 ms grid, and within 1.5e-7 on 10 us samples. A
+    feature outside the window keeps the grid's value (its rise spans many samples there). The
+    loading band is taken here wherever its 20% edge lies in the window, even with the impact after
+    it (d = 0.5625 at 1 m/s: 20% inside the first 0.1 ms, the impact at 3.8 ms; the grid alone was
+    1.2e-4 low), with the grid's candidates after the window (``rate_late``). The impact is polished
+    on the solution: with e < 1 the damping term's |v|^e has an unbounded derivative where v1 changes
+    sign, just after the maximum, which the interpolant does not follow (Shoe(b=0.52, e=0.5) at
+    1 m/s: 1.1e-4 high on 10 us samples).
+    """
+    fine, f, df, i_imp, j_imp = (window[k] for k in ("run", "f", "df", "i_imp", "j_imp"))
+    n = f.shape[0]
+    inside = has_imp & window["found"] & (i_imp + 2 < n)  # the peak, with a sample after it, in the window
     impact_time, impact_peak = jnp.where(inside, t_fine, impact_time), jnp.where(inside, peak_fine, impact_peak)
     rising = jnp.where(inside, jnp.arange(n) < j_imp, True)  # an impact after the window: all still rise
-    rate, has_lo, has_hi = _band_rate(fine, f, df, at, impact_peak, rising)
+    rate, has_lo, has_hi = _band_rate(fine, f, df, window["at"], impact_peak, rising)
     rate = jnp.where(inside & has_hi, rate, jnp.maximum(rate, rate_late))
     # A take-off in the window is the first, whether the grid saw it or not: a flight of 72 us
     # between the 0.9 and 1.0 ms samples (m1, m2 at 0.3x Table 1) was missed on the grid.
-    t_off, off_fine = _take_off(fine, f, jnp.arange(n) > i_imp)
-    off_fine = inside & off_fine
+    off_fine = inside & window["lands"]
     contact_time = jnp.where(off_fine, t_off, contact_time)
     return impact_time, impact_peak, jnp.where(has_imp & has_lo, rate, max_rate), contact_time, took_off | off_fine
 
