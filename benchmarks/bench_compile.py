@@ -48,6 +48,17 @@ NOTES = """\
   (26.0 -> 23.2 s), 54,348 -> 48,074; the batch's first call 26.5 -> 23.7 s; simulate alone unchanged (2.3-2.6 s).
   The suite on a fresh clone (`.ci/run`, empty HOME, quiet): 35.8 -> 29.6 min of tests. Values unchanged to
   rounding (the suite's references, tight tolerances; Table 1 / soft shoe impact peak 668.2309788005241 N both).
+- 2026-12-17, session 8, 022e2d7 -> 210b704: the grid's impact and active peaks and the fine window's impact polished
+  in one vmapped search, the grid's and the fine window's take-offs in one (the searches take an interval's start,
+  length and state: `_polish_maxima_in`, `_take_off_in`). Compile (trace and lower), instructions: metrics
+  22.2 -> 19.4 s (8.5 -> 7.6 s), 35,769 -> 24,823; grad of the impact peak 47.8 -> 40.9 s, 69,304 -> 48,287; grad
+  of the maximum loading rate 98.4 -> 82.3 s (30.1 -> 22.3 s), 121,183 -> 100,227; forward-mode gradient
+  25.8 -> 21.8 s, 48,074 -> 26,268. The batch got slower to compile: 23.7 -> 33.3 s in this script (34.3 s on a
+  rerun); a direct A/B of the two commits in one sitting gave 29.6 -> 32.8 s for its first call (XLA's compile of
+  the refinement 17.5 -> 20.2 s), so the script's batch row moves by +-3 s between runs and the change costs the
+  batch ~3 s; not investigated. The suite (fresh clone, quiet): 29.6 -> 27.8 min of tests. Values: 96 wide random
+  draws (body 0.3-3x Table 1, wide shoes, v0 0.2-2 m/s) and 8 reverse-mode gradients, 7da50ca against this
+  change: NaN patterns identical, largest relative difference 3.7e-14, the gradients bitwise equal.
 """
 
 CHILD = r"""
