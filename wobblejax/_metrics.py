@@ -407,7 +407,7 @@ def _metrics_one(run: Run, polish: bool = False) -> Metrics:
 
     # Take-off: the GRF returns to zero after the impact; found on the solution (bisection), with the
     # fine window's first landing after its impact in the same vmapped call.
-    i_off, took_off = _landing(ts, f, idx > jnp.where(has_imp, i_imp, 0))
+    i_off, took_off = _landing(f, idx > jnp.where(has_imp, i_imp, 0))
     starts = [(ts, run.states, i_off)] + ([] if window is None else [(run.fine_ts, run.fine_states, window["i_off"])])
     t0, h = (jnp.stack(column) for column in zip(*(_interval(t, i) for t, _, i in starts), strict=True))
     y0 = jnp.stack([states[i] for _, states, i in starts])
@@ -444,12 +444,12 @@ def _take_off(run: Run, f, allowed):
     is far from a polynomial (F ~ x^b as x1 -> 0, a cusp where v1 changes sign if e < 1), and the root
     of its Taylor series at the sample was up to 13 us off on 0.1 ms samples (2.7 ms on a batch's
     3.6 ms step). The search runs on stopped gradients; the derivative is the root's (``_implicit``)."""
-    i_off, took_off = _landing(run.ts, f, allowed)
+    i_off, took_off = _landing(f, allowed)
     t0, h = _interval(run.ts, i_off)
     return _take_off_in(run, t0, h, run.states[i_off]), took_off
 
 
-def _landing(ts, f, allowed):
+def _landing(f, allowed):
     """The first allowed sample after which F returns to zero, and whether there is one."""
     lands = (f[:-1] > 0) & (f[1:] <= 0)
     return _first(jnp.concatenate([lands, jnp.zeros(1, bool)]) & allowed)
@@ -508,7 +508,7 @@ def _fine_samples(run: Run) -> dict:
     rising_then_falling = jnp.concatenate([_rises(f, df)[:-1] & (df[1:] <= 0), jnp.zeros(1, bool)])
     i_imp, found = _first(rising_then_falling)
     j_imp = jnp.where(f[i_imp + 1] > f[i_imp], i_imp + 1, i_imp)
-    i_off, lands = _landing(ts, f, jnp.arange(n) > i_imp)
+    i_off, lands = _landing(f, jnp.arange(n) > i_imp)
     return dict(run=eqx.tree_at(lambda r: (r.ts, r.states), run, (ts, states)), f=f, df=df, at=at, i_imp=i_imp,
                 found=found, j_imp=j_imp, impact=_refine_max(ts, j_imp, peak_at), i_off=i_off, lands=lands)  # fmt: skip
 
