@@ -47,10 +47,11 @@ from ._metrics import (
     _derivatives_at,
     _flow_derivatives,
     _polish,
-    _polish_maxima,
+    _polish_maxima_in,
     _refine_max,
-    _state_at,
-    _take_off,
+    _series,
+    _step,
+    _take_off_in,
 )
 from ._model import ground_force, vector_field
 from ._params import Body, Shoe
@@ -141,7 +142,7 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
     # repeats the sample): (rows + 1, 11, B); row ``rows`` takes the writes past the record's end.
     record = jnp.zeros((rows + 1, 11, n)).at[0].set(jnp.concatenate([jnp.stack([zero, f, df]), y]))
     # Each feature's bracketing step (its start time, length and state), set when it is found.
-    bracket = dict(t=zero, h=zero, y=y)
+    bracket = dict(t=zero, h=zero, y=y, t_est=zero)
     carry = dict(
         it=jnp.int32(0), t=zero, t_next=jnp.full(n, min(INITIAL_STEP, float(t1))), y=y, k=k, f=f, df=df,
         steps=jnp.zeros(n, jnp.int32), accepted=jnp.zeros(n, jnp.int32), status=jnp.where(invalid, 1, 0),
@@ -177,11 +178,11 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
         # The GRF features (``_metrics_one``'s definitions) on the accepted step (t, y0) -> (t_next, y1).
         f0, df0 = c["f"], c["df"]
         f1, df1 = _force_and_rate(y1, k1, shoe, area)
-        here = dict(t=t, h=t_next - t, y=y0)
         imp_before, min_before = c["imp"], c["minimum"]
         peak = accept & (df0 > 0) & (df1 <= 0)  # a local maximum of F inside the step
         # Impact peak: the first local maximum, if it lies within the first 50 ms.
         t_peak, f_peak = _cubic_maximum(t, t_next - t, f0, f1, df0, df1)
+        here = dict(t=t, h=t_next - t, y=y0, t_est=t_peak)
         new_imp = peak & ~imp_before & (t_peak <= IMPACT_WINDOW)
         imp = imp_before | new_imp
         # The first local minimum after it; then the active peak: the largest local maximum after that
@@ -221,16 +222,70 @@ def _run(ts, states, body, shoe, area, grf=None):
                area=area)  # fmt: skip
 
 
-def _peak_in_step(t0, h, y0, body, shoe, area):
-    """The maximum of F inside one step from (t0, y0) of length h: the metrics' quintic Hermite
-    refinement on the step's two ends, then their search on the solution (``_polish_maxima``:
-    bisection on the sign of dF/dt, one Newton step); returns (time (s), F (N))."""
-    start = _run(t0[None], y0[None], body, shoe, area)
-    ends = _run(jnp.stack([t0, t0 + h]), jnp.stack([y0, _state_at(start, 0, t0 + h)]), body, shoe, area)
-    at = _derivatives_at(ends)
-    found = _refine_max(ends.ts, jnp.int32(0), lambda k: at(k)[:3])
-    ((time, value),) = _polish_maxima(ends, found)
-    return time, value
+#: Safeguarded Newton iterations of each feature's search on its step (each one Tsit5 step from the
+#: step's start, as the metrics' bisection takes); a search whose root is not then confirmed is
+#: redone by the metrics' own search (``_polish_maxima_in``, ``_take_off_in``: 24 halvings).
+NEWTON_ITERATIONS = 4
+#: A root is confirmed when the function's sign changes between this fraction of the step before it
+#: and as much after it (the bisection's final bracket is 2^-24 = 6e-8 of the step).
+NEWTON_TOL = 1e-8
+
+
+def _member_run(t0, y0, body, shoe, area):
+    """A one-sample Run of one member: the model the metrics' searches step in."""
+    return _run(t0[None], y0[None], body, shoe, area)
+
+
+def _newton_update(tau, lo, hi, positive, value, slope):
+    """One safeguarded Newton update of a root in [lo, hi] (s) of a function that is positive before
+    it and not after: the bracket shrinks to tau's side, then tau moves to the Newton trial of
+    ``value``'s root if it decreases there and the trial lies in the bracket, else to the bracket's
+    middle. Returns (tau, lo, hi)."""
+    lo, hi = jnp.where(positive, tau, lo), jnp.where(positive, hi, tau)
+    trial = tau - value / jnp.where(slope < 0, slope, -1.0)
+    newton = (slope < 0) & (trial >= lo) & (trial <= hi)
+    return jnp.where(newton, trial, 0.5 * (lo + hi)), lo, hi
+
+
+def _maxima(t0, h, y0, t_est, body, shoe, area):
+    """Maxima of F inside steps (one a member: start t0 (s), length h (s), state y0 (P, 8), the
+    loop's cubic estimate t_est (s)): Newton on dF/dt = 0 at the solution one Tsit5 step from the
+    step's start, kept inside the shrinking bracket. Returns (time (s), F there (N), confirmed: dF/dt
+    changes sign from + to - within ``NEWTON_TOL`` of the step around it)."""
+
+    def evaluate(tau):
+        def one(t0, y0, tau, body, shoe):
+            run = _member_run(t0, y0, body, shoe, area)
+            return _series(run, 3)(_step(run, t0, y0, t0 + tau))
+
+        return jax.vmap(one)(t0, y0, tau, body, shoe)
+
+    def iteration(_, c):
+        tau, lo, hi = c
+        _, rate, curvature = evaluate(tau)
+        return _newton_update(tau, lo, hi, rate > 0, rate, curvature)
+
+    start = (jnp.clip(t_est - t0, 0.0, h), jnp.zeros_like(h), h)
+    tau = jax.lax.fori_loop(0, NEWTON_ITERATIONS, iteration, start)[0]
+    delta = NEWTON_TOL * h
+    force, rate, _ = jax.vmap(evaluate)(jnp.stack([tau - delta, tau, tau + delta]))
+    return t0 + tau, force[1], (rate[0] > 0) & (rate[2] <= 0)
+
+
+def _redo(pending, search, inputs, outputs, share: int):
+    """``outputs`` with the problems where ``pending`` replaced by ``search(*inputs)`` of each
+    (vmapped), gathered 1/share of the problems at a time: a search that only a few need costs
+    only theirs (under ``vmap`` every member would run it)."""
+    size = max(1, pending.shape[0] // share)
+
+    def again(c):
+        pending, outputs = c
+        idx = jnp.nonzero(pending, size=size, fill_value=pending.shape[0])[0]  # past the end: dropped
+        found = jax.vmap(search)(*jax.tree_util.tree_map(lambda a: a.at[idx].get(mode="clip"), inputs))
+        outputs = jax.tree_util.tree_map(lambda o, r: o.at[idx].set(r, mode="drop"), outputs, found)
+        return pending.at[idx].set(False, mode="drop"), outputs
+
+    return jax.lax.while_loop(lambda c: jnp.any(c[0]), again, (pending, outputs))[1]
 
 
 def _max_loading_rate(record, impact_peak, impact_end, body, shoe, area, rows: int):
@@ -272,30 +327,36 @@ def _max_loading_rate(record, impact_peak, impact_end, body, shoe, area, rows: i
 
 
 def _features(c, body, shoe, area, status, rows):
-    """Refine the features found by the loop, once per member (the metrics' own refinement)."""
+    """Refine the features found by the loop (every leaf member-first): the maxima and the take-off
+    by the Newton searches on their steps (the few left unconverged by the metrics' bisection), the
+    maximum loading rate on the record of the rise."""
     nan = jnp.nan
     ok = status == 0
+    n = status.shape[0]
+    has_imp, found_act, took_off = c["imp"] & ok, (c["act"] > -jnp.inf) & ok, c["off"] & ok
+    twice = lambda a, b: jnp.concatenate([a, b])  # noqa: E731
+    # The impact and active peaks: one search over 2B steps.
+    steps = jax.tree_util.tree_map(twice, c["imp_at"], c["act_at"])
+    models = jax.tree_util.tree_map(lambda x: twice(x, x), (body, shoe))
+    inputs = (steps["t"], steps["h"], steps["y"], steps["t_est"], *models)
+    times, peaks, converged = _maxima(*inputs, area)
 
-    def one(record, imp_at, act_at, off_at, f_end, body, shoe):
-        brackets = jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), imp_at, act_at)
-        times, peaks = jax.vmap(lambda b: _peak_in_step(b["t"], b["h"], b["y"], body, shoe, area))(brackets)
-        (impact_time, active_time), (impact_peak, active_peak) = times, peaks
-        max_rate = _max_loading_rate(record, impact_peak, imp_at["t"] + imp_at["h"], body, shoe, area, rows)
-        step = _run(jnp.stack([off_at["t"], off_at["t"] + off_at["h"]]), jnp.stack([off_at["y"], off_at["y"]]),
-                    body, shoe, area, grf=jnp.array([1.0, 0.0]))  # the take-off's step: F > 0, then F <= 0
-        contact_time, _ = _take_off(step, step.grf, jnp.array([True, False]))
-        # A maximum is the active peak only if F does not end the window higher (the metrics' argmax).
-        has_act = (active_peak > f_end) & (active_peak > 0)
-        return impact_time, impact_peak, active_time, active_peak, max_rate, contact_time, has_act
+    def maximum(t0, h, y0, t_est, body, shoe):  # the metrics' bisection on one step
+        found = _polish_maxima_in(_member_run(t0, y0, body, shoe, area), t0[None], h[None], y0[None], t_est[None],
+                                  jnp.zeros(1), jnp.ones(1, bool))  # fmt: skip
+        return found[0][0], found[1][0]
 
-    transpose = lambda b: dict(t=b["t"], h=b["h"], y=b["y"].T)  # noqa: E731
-    impact_time, impact_peak, active_time, active_peak, max_rate, contact_time, has_act = jax.vmap(one)(
-        c["record"].transpose(2, 0, 1), transpose(c["imp_at"]), transpose(c["act_at"]), transpose(c["off_at"]),
-        c["f"], body, shoe,
+    times, peaks = _redo(twice(has_imp, found_act) & ~converged, maximum, inputs, (times, peaks), 16)
+    (impact_time, active_time), (impact_peak, active_peak) = times.reshape(2, n), peaks.reshape(2, n)
+    max_rate = jax.vmap(lambda *a: _max_loading_rate(*a, area, rows))(
+        c["record"], impact_peak, c["imp_at"]["t"] + c["imp_at"]["h"], body, shoe
     )
-    has_imp = c["imp"] & ok
-    has_act = has_act & (c["act"] > -jnp.inf) & ok
-    took_off = c["off"] & ok
+    # The take-off: the metrics' bisection, on the members that took off only.
+    off = c["off_at"]
+    search = lambda t0, h, y0, body, shoe: _take_off_in(_member_run(t0, y0, body, shoe, area), t0, h, y0)  # noqa: E731
+    contact_time = _redo(took_off, search, (off["t"], off["h"], off["y"], body, shoe), jnp.zeros(n), 4)
+    # A maximum is the active peak only if F does not end the window higher (the metrics' argmax).
+    has_act = found_act & (active_peak > c["f"]) & (active_peak > 0)
     return dict(
         impact_peak=jnp.where(has_imp, impact_peak, nan),
         impact_time=jnp.where(has_imp, impact_time, nan),
@@ -315,7 +376,7 @@ def _features(c, body, shoe, area, status, rows):
 
 def _refine(state, area, *, rows: int):
     """The second program: the features of a (local) batch from the loop's final carry."""
-    c, body, shoe, status = jax.tree_util.tree_map(lambda x: jnp.moveaxis(x, 0, -1), state)
+    c, body, shoe, status = state
     return _features(c, body, shoe, area, status, rows)
 
 
