@@ -9,16 +9,17 @@ accept/reject ``where`` of every member at once: a few fused kernels an iteratio
 
 The GRF features are found in the loop (``metrics``' definitions, from F and dF/dt at each new
 sample, both exact along the flow): the carry holds, for each feature, its bracketing step (start
-time, length and start state), and after the loop each is refined once on that step, recomputed by
-one Tsit5 step, with the metrics' own functions (``_metrics``: the quintic Hermite interpolant, then
-the search on the solution):
+time, length and start state), and after the loop each is refined once on that step, every trial
+state one Tsit5 step from the step's start (as the metrics search):
 
-- impact peak: the first local maximum of F, if it lies within the first 50 ms (its time from the
-  step's cubic Hermite interpolant).
-- active peak: the largest local maximum after the first local minimum that follows the impact
-  peak (after touchdown if there is none), unless F ends the window higher.
-- contact time: the first step where F returns to zero after the impact peak (refined by bisection on
-  the solution inside that step, ``_metrics._take_off``).
+- impact peak: the first local maximum of F, if it lies within the first 50 ms; active peak: the
+  largest local maximum after the first local minimum that follows the impact peak (after
+  touchdown if there is none), unless F ends the window higher. Each is found by a few safeguarded
+  Newton iterations on dF/dt = 0 from the loop's cubic estimate, and kept where dF/dt changes sign
+  within 1e-8 of the step around it; the rest (~5% of wide random draws) are searched again by the
+  metrics' bisection (``_metrics._polish_maxima_in``), gathered so that only they pay for it.
+- contact time: the first step where F returns to zero after the impact peak, refined by the
+  metrics' bisection (``_metrics._take_off_in``) on the members that took off only.
 - average and maximum loading rate: the 20-80% band needs the polished impact peak, known only
   after the loop, so the rise is recorded: one row (t, F, dF/dt, state) per loop iteration in a
   short record (``rows`` rows, written at the shared iteration index while any impact peak may still
