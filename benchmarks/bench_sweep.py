@@ -56,6 +56,7 @@ runs that measured them, each a ratio within one run.
 | the fused batch integrator, note 15 (one while-loop a device, features tracked, `_metrics_one` on a record) | 2026-12-16, 8,192 members, load 3.5-7.4: 4,082 against the replaced path's 3,641 | 1.12x |
 | features as bracketing steps, refinement on 2-3 rows, no sort (note 16) | 2026-12-16, 2,048 members, load 6-12: 3,563 against 3,240 | 1.10x |
 | loop and refinement as two programs (note 16) | 2026-12-16, 8,192 members, load 7-10: 2,716 against 2,482 | 1.09x |
+| the maxima's searches as Newton on their steps, the take-off's bisection only where there is one (note 20) | 2026-12-17, 10,000 members, quiet machine (load ~1.5), best of 3, two A/B rounds: 13,330 and 15,074 against 8,886 and 10,275 | 1.47-1.50x |
 
 ## What was tried, and what it bought
 
@@ -300,18 +301,35 @@ per member on one core at rtol 1e-6: XLA's batched arithmetic is not the limit; 
    factor for all 17 inputs, so the slope of the implicit derivative, or the reference's root, is off by
    that much; the reference's root by events on the unclipped equations gave the same differences.
 
-**Against the goals**: the table above is the measurement. The numba kernel was given the same step-based peak
-extraction (its fastest form) as well as the grid form; the ratio in the first rows is against the faster one.
-Both now run at rtol 1e-6, and wobblejax needs fewer steps than the kernel (Tsit5 against Dormand-Prince, the
-table's step counts) while its peaks stay within 1e-5 of a tight solve (note 14); so the gap left is the cost of
-a step, not the number of steps: ~0.85 core-us per member and step for the vmapped loop with its step buffer and
-polished metrics (two devices sharing two cores), against ~0.5-0.65 core-us for the kernel with its peaks. Note
-13 says where a step's time goes in XLA's CPU runtime: ~30 kernels, each with a fixed dispatch, on two cores it
-keeps only ~60-70% busy. A bare JAX while-loop was measured at ~0.3 us per member and step against ~0.4 for
-diffrax's, so leaving diffrax would not close the gap either. Both sides' throughput moves between runs on this
-shared machine (numba 36,000 to 47,000 simulations/s in three runs); the ratio was 0.47x and 0.62x in the two
-runs before note 14, and 0.65x and 0.53x in the two after it (2026-12-15 13:00 and 13:09 UTC; the table above is
-the second).
+20. **The refinement's searches: Newton where it is safe, bisection only where it is needed** (issue 11,
+   2026-12-17, session 9; `/tmp` scripts, not kept). One core (`taskset`), quiet machine, 2048 hard-shoe members,
+   v0 0.2-1.2 m/s, one XLA device, process CPU time, best of 5. Before, the refinement cost as much as the loop
+   (193 ms against 163-221 ms; without its 24-halving bisections 52 ms: the bisections were 74% of it, the two
+   maxima 2/3 of them, the take-off 1/3). Now (`_batch._maxima`): 4 safeguarded Newton iterations on dF/dt = 0
+   from the loop's cubic estimate (each trial one Tsit5 step from the step's start, the bracket shrinking to the
+   trial's side, a trial outside it bisecting), the root kept only where dF/dt is confirmed to change sign from
+   + to - within 1e-8 of the step around it (two more steps); the rest go to the metrics' bisection, gathered
+   (`_batch._redo`: `jnp.nonzero` with a fixed size, a `while_loop` over groups of 1/16 of the problems), so
+   that only they pay for it (~5% of the maxima of 2048 wide random draws, none of the benchmark's). The
+   take-off keeps the metrics' bisection, run only on the members that took off (gathered a quarter at a
+   time). Refinement 193 -> 53 ms; on 2048 wide draws (body 0.3-3x Table 1, wide shoes, v0 0.2-2 m/s, two
+   devices) every output has the same NaN pattern as before, times within 5e-11 s, values within 4e-14
+   (relative), contact times identical. Tried and not kept: a Newton search for the take-off too, on x1 and on
+   the unclipped law (or on log(elastic) - log(-viscous)): the law's root lies within 1e-12 to 1e-6 m of the
+   ground wherever b > d (every shoe of Table 2), Newton converges linearly there, and 9-11 of 34 take-offs were
+   still unconfirmed after 4-8 iterations. The contact law's log written as a polynomial (`frexp`, 11 terms of
+   2 atanh; 3 ulp, 4.0 against 15.6 ns an element alone) made the bare struct-of-arrays prototype 1.2x faster
+   (641 -> 530 ns a member-step) and the package's loop 1.5x slower (168 -> 246 ms; XLA fuses the cheap
+   polynomial into each consumer), so it is not used. Seen on the way: one XLA device on both cores runs the
+   loop slower than one device pinned to one core (8192 members: 3,487 against 5,037 simulations/s: Eigen's
+   intra-op threads split ~50 small kernels an iteration), and two processes each pinned to one core did 8192
+   members in ~425 ms where one process with two devices took 500-630 ms: the in-process sharding leaves
+   20-30% of two cores unused.
+
+**Against the goals**: the verdict under the throughput table is computed from this run. Where the time goes
+now (note 20, one core, 2048 members): the loop ~155-175 ms (~850 ns a member-step at ~92 iterations a member,
+against ~640 ns for the bare struct-of-arrays prototype of the issue at ~82), the refinement ~40-55 ms, of which the
+loading band's polish is the largest part; with two devices in one process ~20-30% of the two cores stays unused.
 """
 
 HOWTO = """## Running sweeps at scale (text for the README)
