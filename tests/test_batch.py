@@ -1,5 +1,6 @@
 """The batch integrator (_batch.py): every metric equals per-member simulate, edges, status, one compile, retries."""
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -122,9 +123,9 @@ def test_a_rise_longer_than_the_record_is_rerun_not_truncated():
 
 def test_one_compile_for_a_chunk_shape():
     first = wj.simulate_batch(wj.Body(), wj.Shoe.hard(), np.linspace(0.3, 1.0, CHUNK), chunk_size=CHUNK)
-    before = _batch._TRACES["loop"]
+    before = eqx.debug.get_num_traces(_batch._loop)
     res = wj.sweep(wj.Body(c1=250.0), wj.Shoe.soft(), k3=np.linspace(8e3, 12e3, 11), chunk_size=CHUNK)
-    assert _batch._TRACES["loop"] == before, "a batch with the same chunk shape must not retrace"
+    assert eqx.debug.get_num_traces(_batch._loop) == before, "a batch with the same chunk shape must not retrace"
     assert res.chunks_computed == 2 and np.all(res.status == 0) and np.all(first.status == 0)
 
 

@@ -36,6 +36,7 @@ from __future__ import annotations
 import functools
 
 import diffrax
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -77,9 +78,6 @@ _TERM = diffrax.ODETerm(vector_field)
 OUTPUTS = ("impact_peak", "impact_time", "active_peak", "active_time", "loading_rate", "max_loading_rate",
            "contact_time", "has_impact_peak", "has_active_peak", "took_off", "status", "num_steps", "short")  # fmt: skip
 
-# Counts traces of the local loop (a Python side effect runs only while tracing): for tests.
-_TRACES = {"loop": 0}
-
 
 def _models(values: dict):
     """Body and Shoe with (B,) leaves, unvalidated (tree_unflatten skips __check_init__): bad values
@@ -117,9 +115,9 @@ def _where(mask, new, old):
     return jax.tree_util.tree_map(lambda a, b: jnp.where(mask, a, b), new, old)
 
 
+@eqx.debug.assert_max_traces(max_traces=None)  # counts its traces: eqx.debug.get_num_traces(_loop)
 def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
     """Integrate a (local) batch from touchdown to t1 (s); returns the outputs of ``OUTPUTS``."""
-    _TRACES["loop"] += 1
     body, shoe = _models(values)
     v0 = values["v0"]
     n = v0.shape[0]

@@ -73,9 +73,6 @@ FINE_UNTIL = IMPACT_WINDOW
 _FLAG_NAMES = ("has_impact_peak", "has_active_peak", "took_off")
 _FORMAT = "wobblejax-sweep-1"
 
-# Counts traces of the chunk function (a Python side effect runs only while tracing): for tests.
-_TRACES = {"chunk": 0}
-
 
 # --------------------------------------------------------------------------------------------
 # The compiled chunk: simulate + metrics of every member, in one jit.
@@ -94,8 +91,8 @@ def save_times(t1: float, save_dt: float) -> np.ndarray:
 
 
 @eqx.filter_jit
+@eqx.debug.assert_max_traces(max_traces=None)  # counts its traces: eqx.debug.get_num_traces(_chunk)
 def _chunk(members, area, rtol, atol, *, t1: float, save_dt: float, max_steps: int):
-    _TRACES["chunk"] += 1
     # Save at the solver's steps, or at save times that are a constant of the compiled program.
     ts = None if save_dt is None else save_times(t1, save_dt)
     body_names, shoe_names = Body.FIELDS, Shoe.FIELDS
