@@ -221,9 +221,9 @@ def _run(ts, states, body, shoe, area, grf=None):
                area=area)  # fmt: skip
 
 
-#: Safeguarded Newton iterations of each feature's search on its step (each one Tsit5 step from the
+#: Safeguarded Newton iterations of a maximum's search on its step (each one Tsit5 step from the
 #: step's start, as the metrics' bisection takes); a search whose root is not then confirmed is
-#: redone by the metrics' own search (``_polish_maxima_in``, ``_take_off_in``: 24 halvings).
+#: redone by the metrics' own search (``_polish_maxima_in``: 24 halvings).
 NEWTON_ITERATIONS = 4
 #: A root is confirmed when the function's sign changes between this fraction of the step before it
 #: and as much after it (the bisection's final bracket is 2^-24 = 6e-8 of the step).
@@ -326,9 +326,9 @@ def _max_loading_rate(record, impact_peak, impact_end, body, shoe, area, rows: i
 
 
 def _features(c, body, shoe, area, status, rows):
-    """Refine the features found by the loop (every leaf member-first): the maxima and the take-off
-    by the Newton searches on their steps (the few left unconverged by the metrics' bisection), the
-    maximum loading rate on the record of the rise."""
+    """Refine the features found by the loop (every leaf member-first): the maxima by Newton searches
+    on their steps (the few left unconfirmed by the metrics' bisection), the take-off by that
+    bisection on the members that took off, the maximum loading rate on the record of the rise."""
     nan = jnp.nan
     ok = status == 0
     n = status.shape[0]
