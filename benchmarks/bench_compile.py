@@ -59,6 +59,10 @@ NOTES = """\
   batch ~3 s; not investigated. The suite (fresh clone, quiet): 29.6 -> 27.8 min of tests. Values: 96 wide random
   draws (body 0.3-3x Table 1, wide shoes, v0 0.2-2 m/s) and 8 reverse-mode gradients, 7da50ca against this
   change: NaN patterns identical, largest relative difference 3.7e-14, the gradients bitwise equal.
+- 2026-12-17, session 9, 0a46c3f -> 5dd20f3 (the batch's maxima found by Newton, its bisections gathered; metrics,
+  simulate and gradients untouched: their rows moved by run-to-run noise only, their instructions are identical):
+  the batch row 33.3 -> 33.5 s; a direct A/B of its first call in one sitting, two rounds: 35.2 and 37.4 s before,
+  39.4 and 37.4 s after.
 """
 
 CHILD = r"""
