@@ -24,6 +24,8 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).parent
+sys.path.insert(0, str(HERE))
+from _machine import cpu_name  # noqa: E402
 
 #: (label, arguments, goal for the second run in s or None). Files are relative to the work folder.
 COMMANDS = [
@@ -119,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         "",
         f"Written by `python benchmarks/bench_commands.py` on {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC.",
         "",
-        f"- machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores "
+        f"- machine: {cpu_name()}, {os.cpu_count()} cores "
         f"({platform.system()} {platform.release()}), shared; load average (1, 5, 15 min) "
         f"{', '.join(f'{x:.1f}' for x in load_start)} at the start, {', '.join(f'{x:.1f}' for x in load_end)} at the end",
         f"- jax {jax.__version__}, Python {platform.python_version()}; git {_git()}",

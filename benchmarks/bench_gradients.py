@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import datetime
 import os
-import platform
 import statistics
 import sys
 import time
@@ -29,8 +28,10 @@ from scipy.optimize import minimize_scalar
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))  # the independent scipy reference
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import reference as ref  # noqa: E402
+from _machine import cpu_name  # noqa: E402
 
 import wobblejax as wj  # noqa: E402
 from wobblejax._sensitivity import PARAMETERS, gradient  # noqa: E402
@@ -125,11 +126,7 @@ def main():
     print(f"batch of {args.batch}: {per_grad * 1e3:.2f} ms per gradient; scipy FD {fd[1e-7] * 1e3:.0f} ms "
           f"(rtol 1e-7), {fd[1e-10] * 1e3:.0f} ms (rtol 1e-10) per gradient")  # fmt: skip
 
-    cpu = platform.processor() or platform.machine()
-    try:
-        cpu = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
+    cpu = cpu_name()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     lines = [
         "## Gradients (issue 4): `benchmarks/bench_gradients.py`",

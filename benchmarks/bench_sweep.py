@@ -40,6 +40,7 @@ sys.path.insert(0, str(HERE.parent / "tests"))  # the independent scipy model (t
 
 import _numba_kernel as nk  # noqa: E402
 import reference as ref  # noqa: E402
+from _machine import cpu_name  # noqa: E402
 
 NOTES = """## What each step bought
 
@@ -365,16 +366,6 @@ REPEAT = 3  # timings are the best of 3 warm runs (the shared machine is noisy),
 ATOL_COMPILED = 1e-10
 
 
-def _cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
-
-
 def _timed(fn, *args, repeat=1):
     best = np.inf
     out = None
@@ -629,7 +620,7 @@ def main(argv=None) -> int:
         f"Written by `python benchmarks/bench_sweep.py` on {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC"
         + (" (--quick)" if args.quick else "") + ".",
         "",
-        f"- machine: {_cpu_name()}, {os.cpu_count()} cores ({platform.system()} {platform.release()}); "
+        f"- machine: {cpu_name()}, {os.cpu_count()} cores ({platform.system()} {platform.release()}); "
         f"load average {load_start:.1f} at the start, {load_end:.1f} at the end (2 cores shared with other sessions: absolute figures move between runs, ratios taken in this run compare)",
         f"- {jax_version}, diffrax {diffrax.__version__}, numba {numba.__version__}, numpy {np.__version__}, "
         f"Python {platform.python_version()}; git {commit}",
