@@ -331,6 +331,9 @@ per member on one core at rtol 1e-6: XLA's batched arithmetic is not the limit; 
 now (note 20, one core, 2048 members): the loop ~155-175 ms (~850 ns a member-step at ~92 iterations a member,
 against ~640 ns for the bare struct-of-arrays prototype of the issue at ~82), the refinement ~40-55 ms, of which the
 loading band's polish is the largest part; with two devices in one process ~20-30% of the two cores stays unused.
+The machine changed on 2026-12-17: the tables above ran on an AMD EPYC (2 cores); the run before, on the Intel Xeon
+@ 2.00GHz of every earlier note (2026-12-17 06:57, c58c3f5, the same batch code), gave 15,536 simulations/s, 2.05x
+the replaced path and 0.81x numba. Both CPUs are ~1.6x apart in absolute speed and close in the ratios.
 """
 
 HOWTO = """## Running sweeps at scale (text for the README)

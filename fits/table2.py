@@ -115,7 +115,7 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     enable_compilation_cache()
-    from wobblejax._plot_pendulum import plot_shoe_fit
+    from wobblejax._plot.pendulum import plot_shoe_fit
 
     started = time.perf_counter()
     lines = [

@@ -35,7 +35,7 @@ touchdown velocity v0** that reproduces the reported figures, and which of them 
 * The size of the change is a penalty `log(theta / theta_Table1) / tau` on each of the 12 free values
   (m1-m4, k1-k4, c1, c2, c4, v0; k5 stays 18 kN/m because only k4 + k5 enters the equations), tau = 0.5:
   a factor e^0.5 = 1.65 costs as much as missing one target by one sigma.
-* The same Levenberg-Marquardt loop as the shoe and body fits (`wobblejax._fit.fit`) minimises the sum of
+* The same Levenberg-Marquardt loop as the shoe and body fits (`wj.fit`) minimises the sum of
   squares, with gradients through diffrax in forward mode. The shoe (Table 2) and A_c = 2 are not changed.
 
 The helper code (targets, features, fit) is in `notebooks/_published_fit.py`. Set `WOBBLEJAX_QUICK=1` for a
@@ -53,10 +53,9 @@ import matplotlib.pyplot as plt
 from IPython.display import Image, Markdown, display
 
 import wobblejax as wj
-from wobblejax._config import enable_compilation_cache
 import _published_fit as pf
 
-enable_compilation_cache()
+wj.enable_compilation_cache()
 
 
 def show(fig):

@@ -3,7 +3,7 @@
 Which change to Table 1 (and to the touchdown velocity v0) makes the model reproduce what section 3
 reports? Every reported number becomes a weighted residual ``(model - paper) / sigma``; a penalty
 ``log(theta / theta_table1) / tau`` per free parameter keeps the change small; the generic fit loop
-(:func:`wobblejax._fit.fit`, Levenberg-Marquardt in log coordinates) minimises the sum of squares.
+(:func:`wobblejax.fit`, Levenberg-Marquardt in log coordinates) minimises the sum of squares.
 k4 and k5 enter only as k4 + k5 (section 2), so k5 stays at 18 kN/m and k4 carries the sum.
 """
 
@@ -17,7 +17,6 @@ import jax.numpy as jnp
 import numpy as np
 
 import wobblejax as wj
-from wobblejax import _fit
 
 FREE = ("m1", "m2", "m3", "m4", "k1", "k2", "k3", "k4", "c1", "c2", "c4", "v0")
 TABLE1 = {**{n: float(getattr(wj.Body(), n)) for n in wj.Body.FIELDS}, "v0": 0.6}
@@ -188,7 +187,7 @@ def fit_targets(groups, *, tau=0.5, config: Config = Config(), max_iter=40, star
     weights = jnp.asarray([1.0 if t.group in groups else 0.0 for t in TARGETS])
     data = {"weights": weights, "tau": jnp.asarray(tau), "config": config}
     init = {n: TABLE1[n] for n in FREE} if start is None else dict(start)
-    result = _fit.fit(residuals, init, data, transforms={n: "log" for n in FREE}, fixed={}, starts=1,
+    result = wj.fit(residuals, init, data, transforms={n: "log" for n in FREE}, fixed={}, starts=1,
                       max_iter=max_iter)  # fmt: skip
     return result, evaluate(result.values, config)
 

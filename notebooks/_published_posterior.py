@@ -36,12 +36,8 @@ from IPython.display import Image, Markdown, display
 import blackjax
 
 import wobblejax as wj
-from wobblejax import _fit, _fit_shoe
-from wobblejax._config import enable_compilation_cache
-from wobblejax._identify import _grf_residuals, _grid_for, fit_body, synthetic_grf
-from wobblejax._io import PendulumCurve
 
-enable_compilation_cache()
+wj.enable_compilation_cache()
 QUICK = os.environ.get("WOBBLEJAX_QUICK", "") not in ("", "0")
 N_WARM, N_SAMPLES = (10, 10) if QUICK else (400, 1000)
 t_start = time.perf_counter()
@@ -57,16 +53,11 @@ def show(fig):
     ("md", "## The posterior in the fit's coordinates, and NUTS"),
     (
         "code",
-        r"""def log_posterior(residuals, result, data):
-    '''log p(u | data) + const for the free parameters of a FitResult, in its coordinates u.'''
-    names = result.names
-    tfs = [_fit.parse_transform(result.transforms[n]) for n in names]
-    fixed = {k: jnp.asarray(v) for k, v in result.fixed.items()}
+        r"""def log_posterior(result):
+    '''log p(u | data) + const for the free parameters of a FitResult, in its coordinates u: the fit's own
+    residuals (``result.residual_function``, its data and fixed values bound).'''
+    resid = result.residual_function
     s2 = result.residual_sd**2
-
-    def resid(u):
-        p = {n: t.forward(u[i]) for i, (n, t) in enumerate(zip(names, tfs))}
-        return jnp.ravel(residuals({**p, **fixed}, data))
 
     @jax.custom_vjp
     def logp(u):
@@ -80,8 +71,7 @@ def show(fig):
         return jnp.where(ok, value, -jnp.inf), jnp.where(ok, -(jac.T @ r) / s2, 0.0)
 
     logp.defvjp(fwd, lambda g, ct: (ct * g,))
-    u_hat = jnp.asarray([t.inverse(result.values[n]) for n, t in zip(names, tfs)])
-    return logp, u_hat, tfs
+    return logp, jnp.asarray(result.u)
 
 
 def run_nuts(logp, u0, cov_u, seed=0):
@@ -126,8 +116,8 @@ def ess(x):
     return float(n / (1 + 2 * s))
 
 
-def compare(result, tfs, pos, truth, units):
-    theta = np.stack([t.forward(pos[:, i]) for i, t in enumerate(tfs)], axis=1)
+def compare(result, pos, truth, units):
+    theta = np.stack(list(result.to_values(pos).values()), axis=1)
     rows = ["| parameter | truth | fit | Laplace 95% | NUTS 95% (2.5-97.5%) | NUTS median "
             "| width NUTS / Laplace | ESS |",
             "|---|---|---|---|---|---|---|---|"]
@@ -144,19 +134,20 @@ def compare(result, tfs, pos, truth, units):
     return theta, summary
 
 
-def plot_marginals(result, tfs, pos, truth, title):
+def plot_marginals(result, pos, truth, title):
     names = result.names
     fig, axes = plt.subplots(1, len(names), figsize=(3.0 * len(names), 3.0), layout="constrained")
     sd_u = np.sqrt(np.diag(result.covariance_u))
-    for i, (n, t, ax) in enumerate(zip(names, tfs, axes)):
+    u_truth = result.to_u(truth)
+    for i, (n, ax) in enumerate(zip(names, axes)):
         u = pos[:, i]
-        u_hat = t.inverse(result.values[n])
+        u_hat = result.u[i]
         grid = np.linspace(u_hat - 4 * sd_u[i], u_hat + 4 * sd_u[i], 200)
         ax.hist(u, bins=30 if not QUICK else 5, density=True, color="C0", alpha=0.5, label="NUTS")
         ax.plot(grid, np.exp(-0.5 * ((grid - u_hat) / sd_u[i]) ** 2) / (sd_u[i] * np.sqrt(2 * np.pi)), "C3",
                 label="Laplace")
-        ax.axvline(t.inverse(truth[n]), color="k", ls="--", lw=1, label="truth")
-        kind = {"log": f"log {n}", "interval": f"logit({n}/4)"}.get(t.kind, n)
+        ax.axvline(u_truth[i], color="k", ls="--", lw=1, label="truth")
+        kind = {"log": f"log {n}", "interval": f"logit({n}/4)"}.get(result.transforms[n].split(":")[0], n)
         ax.set_xlabel(kind)
         ax.set_yticks([])
     axes[0].set_ylabel("posterior density")
@@ -173,24 +164,13 @@ The five contact-law parameters a-e, fitted with `wj.fit_shoe` and then sampled.
     (
         "code",
         r"""hard, mass = wj.Shoe.hard(), 8.5
-curves = [PendulumCurve.from_run(wj.pendulum(hard, mass, v), noise=0.01, seed=k, source=f"v0 = {v} m/s")
+curves = [wj.PendulumCurve.from_run(wj.pendulum(hard, mass, v), noise=0.01, seed=k, source=f"v0 = {v} m/s")
           for k, v in enumerate((0.8, 1.2))]
 shoe_fit = wj.fit_shoe(curves, mass, starts=4)
 res_s = shoe_fit.result
 print(f"shoe fit: RMSE {res_s.rmse:.2f} N, {res_s.iterations} iterations, {res_s.reason}, {res_s.wall_time_s:.1f} s")
 
-# The same data, as fit_shoe passes them to its residual function (padded to a common length).
-impacts = [c.impact(mass) for c in curves]
-n_max = max(len(c.time) for c in curves)
-ts = np.zeros((2, n_max)); force = np.zeros((2, n_max)); weight = np.zeros((2, n_max))
-for k, (c, (v, t0)) in enumerate(zip(curves, impacts)):
-    n = len(c.time)
-    ts[k, :n], ts[k, n:] = c.time - t0, c.time[-1] - t0
-    force[k, :n], weight[k, :n] = c.force, 1.0
-shoe_data = _fit_shoe.ShoeFitData(ts=jnp.asarray(np.maximum(ts, 0)), force=jnp.asarray(force), weight=jnp.asarray(weight),
-                             v0=jnp.asarray([v for v, _ in impacts]), mass=jnp.asarray(mass), area=jnp.asarray(1.0),
-                             rtol=jnp.asarray(1e-8), atol=jnp.asarray(1e-11))
-logp_s, u_s, tfs_s = log_posterior(_fit_shoe.shoe_residuals, res_s, shoe_data)
+logp_s, u_s = log_posterior(res_s)
 assert np.isclose(float(logp_s(u_s)), -0.5 * res_s.dof, rtol=1e-6)  # -cost / s^2 = -(n - P) / 2 at the optimum
 t0 = time.perf_counter()
 pos_s, info_s = run_nuts(logp_s, u_s, res_s.covariance_u)
@@ -199,8 +179,8 @@ print(f"NUTS: {N_SAMPLES} samples after {N_WARM} warm-up, {info_s['wall_s']:.0f}
       f"{info_s['steps']:.1f} leapfrog steps per sample, acceptance {info_s['acceptance']:.2f}, "
       f"{info_s['divergent']} divergent")
 truth_s = {n: float(getattr(hard, n)) for n in wj.Shoe.FIELDS}
-theta_s, sum_s = compare(res_s, tfs_s, pos_s, truth_s, {**wj.Shoe.UNITS, "b": "-", "d": "-", "e": "-"})
-plot_marginals(res_s, tfs_s, pos_s, truth_s,
+theta_s, sum_s = compare(res_s, pos_s, truth_s, {**wj.Shoe.UNITS, "b": "-", "d": "-", "e": "-"})
+plot_marginals(res_s, pos_s, truth_s,
                "Shoe fit: NUTS posterior (histogram) and Laplace approximation (line), fit coordinates")""",
     ),
     (
@@ -212,12 +192,11 @@ k1, c1, k2, c2 fitted with `wj.fit_body` (v0 = 0.6 m/s and the other values know
     (
         "code",
         r"""free = ("k1", "c1", "k2", "c2")
-ts_b, grf_b = synthetic_grf(wj.Body(), hard, t1=0.08, dt=5e-4, noise=0.01, seed=0)
-body_fit = fit_body(ts_b, grf_b, hard, free=free, init={n: 1.3 * float(getattr(wj.Body(), n)) for n in free}, starts=1)
+ts_b, grf_b = wj.synthetic_grf(wj.Body(), hard, t1=0.08, dt=5e-4, noise=0.01, seed=0)
+body_fit = wj.fit_body(ts_b, grf_b, hard, free=free, init={n: 1.3 * float(getattr(wj.Body(), n)) for n in free}, starts=1)
 res_b = body_fit.result
 print(f"body fit: RMSE {res_b.rmse:.2f} N, {res_b.iterations} iterations, {res_b.reason}, {res_b.wall_time_s:.1f} s")
-body_data = {"ts": jnp.asarray(ts_b), "grf": jnp.asarray(grf_b), "grid": _grid_for(ts_b, None)}
-logp_b, u_b, tfs_b = log_posterior(_grf_residuals, res_b, body_data)
+logp_b, u_b = log_posterior(res_b)
 assert np.isclose(float(logp_b(u_b)), -0.5 * res_b.dof, rtol=1e-6)
 t0 = time.perf_counter()
 pos_b, info_b = run_nuts(logp_b, u_b, res_b.covariance_u, seed=1)
@@ -226,8 +205,8 @@ print(f"NUTS: {N_SAMPLES} samples after {N_WARM} warm-up, {info_b['wall_s']:.0f}
       f"{info_b['steps']:.1f} leapfrog steps per sample, acceptance {info_b['acceptance']:.2f}, "
       f"{info_b['divergent']} divergent")
 truth_b = {n: float(getattr(wj.Body(), n)) for n in free}
-theta_b, sum_b = compare(res_b, tfs_b, pos_b, truth_b, wj.Body.UNITS)
-plot_marginals(res_b, tfs_b, pos_b, truth_b,
+theta_b, sum_b = compare(res_b, pos_b, truth_b, wj.Body.UNITS)
+plot_marginals(res_b, pos_b, truth_b,
                "Body fit: NUTS posterior (histogram) and Laplace approximation (line), log coordinates")""",
     ),
     (

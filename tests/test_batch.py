@@ -110,10 +110,10 @@ def test_a_rise_longer_than_the_record_is_rerun_not_truncated():
     members = {f: np.asarray(getattr(bodies, f)) for f in wj.Body.FIELDS}
     members.update({f: np.asarray(getattr(shoes, f)) for f in wj.Shoe.FIELDS})
     members["v0"] = v0s
-    settings = _sweep._settings(0.25, 2.0, None, None, DEFAULT_ATOL, None)
+    settings = _sweep.BatchSettings.checked(0.25, 2.0, None, None, DEFAULT_ATOL, None)
     mesh = _sweep._mesh()
-    scalars = [jnp.asarray(settings[k], jnp.float64) for k in ("area", "rtol", "atol")]
-    short = _batch.compiled(mesh, 0.25, 8)(members, *scalars, jnp.int32(settings["max_steps"]))
+    scalars = [jnp.asarray(x, jnp.float64) for x in (settings.area, settings.rtol, settings.atol)]
+    short = _batch.compiled(mesh, 0.25, 8)(members, *scalars, jnp.int32(settings.max_steps))
     assert np.asarray(short["short"]).all()  # the rise takes more iterations than the record has rows
     got = _sweep._compute_chunk(members, settings, mesh, rows=8)
     want = _sweep._compute_chunk(members, settings, mesh, rows=32)

@@ -88,6 +88,7 @@ def test_reproduce_refuses_a_folder_that_is_not_a_report(tmp_path, capsys):
 from wobblejax import _progress  # noqa: E402
 from wobblejax import _reproduce as rep  # noqa: E402
 from wobblejax._commands._common import aligned_rows  # noqa: E402
+from wobblejax._plot import paper  # noqa: E402
 
 
 def test_progress_line_shows_each_start_on_stderr(capsys):
@@ -140,7 +141,7 @@ def _points_under_legend(fig) -> int:
 
 
 def test_fig2a_marks_the_paper_and_keys_the_markers_in_a_clear_legend(small_results):
-    fig = rep.figure_2a(small_results)
+    fig = paper.figure_2a(small_results)
     ax = fig.axes[0]
     stars = [line for line in ax.lines if line.get_marker() == "*"]
     assert len(stars) == 1 and "1353 N" in stars[0].get_label()
@@ -155,7 +156,7 @@ def test_family_holds_table1_at_the_exact_ratio_and_marks_it(small_results):
     assert fam.values[0] == 6.15 / 6.0 and fam.printed == [1.03, 2.04] and fam.table1 == 0
     table1 = wj.metrics(small_results.hard)
     assert float(fam.metrics[0].impact_peak) == pytest.approx(float(table1.impact_peak), rel=1e-9)
-    fig = rep.figure_family("fig3c", fam)
+    fig = paper.figure_family("fig3c", fam)
     ax = fig.axes[0]
     curves = [line for line in ax.lines if len(line.get_xdata()) > 10]
     thickest = max(curves, key=lambda line: line.get_linewidth())
@@ -170,7 +171,7 @@ def test_fig2b_draws_the_loading_phase_and_lines_that_follow_the_curve(small_res
     run = small_results.hard
     m = wj.metrics(run)
     ts, f, x3 = np.asarray(run.ts), np.asarray(run.grf), np.asarray(run.states[:, 2])
-    fig = rep.figure_2b(small_results)
+    fig = paper.figure_2b(small_results)
     curve = fig.axes[0].lines[0]
     x_end = float(np.interp(float(m.active_time), ts, x3)) * 1e3  # mm
     assert float(curve.get_xdata()[-1]) == pytest.approx(x_end, abs=0.05)  # ends at the active peak
@@ -187,11 +188,11 @@ def test_fig2b_draws_the_loading_phase_and_lines_that_follow_the_curve(small_res
 
 def test_sweep_figure_names_its_model_and_csv_keeps_typed_values(tmp_path):
     from wobblejax._names import METRIC_KEYS
-    from wobblejax._sweep import _FLAG_NAMES, SweepResult
+    from wobblejax._results import FLAG_NAMES, SweepResult
 
     grid = {"v0": np.linspace(0.2, 1.0, 5)}  # 0.6000000000000001 in the middle
     columns = {n: np.linspace(500.0, 900.0, 5) for n in METRIC_KEYS}
-    columns.update({n: np.ones(5, bool) for n in _FLAG_NAMES}, status=np.zeros(5, int), num_steps=np.ones(5, int))
+    columns.update({n: np.ones(5, bool) for n in FLAG_NAMES}, status=np.zeros(5, int), num_steps=np.ones(5, int))
     shoe = wj.replace(wj.Shoe.soft(), b=1.4)
     result = SweepResult(columns, grid, (wj.Body(k1=7000.0), shoe, 0.6, 0.25, 2.0))
     fig = result.plot()
@@ -205,7 +206,8 @@ def test_sweep_figure_names_its_model_and_csv_keeps_typed_values(tmp_path):
 
 def test_tornado_names_owners_and_flags_the_exponents():
     from wobblejax._names import PARAMETERS
-    from wobblejax._sensitivity import SensitivityTable, plot_tornado
+    from wobblejax._plot.sensitivity import plot_tornado
+    from wobblejax._sensitivity import SensitivityTable
 
     body, shoe = wj.Body(), wj.Shoe.hard()
     at = {p: float(getattr(body if p in body.FIELDS else shoe, p)) if p != "v0" else 0.6 for p in PARAMETERS}
@@ -216,18 +218,15 @@ def test_tornado_names_owners_and_flags_the_exponents():
     assert "unit of x1" in fig._suptitle.get_text()
 
 
-def test_fit_body_plot_keeps_the_data_above_the_fitted_line(tmp_path, monkeypatch):
+def test_fit_body_plot_keeps_the_data_above_the_fitted_line():
     from types import SimpleNamespace
 
-    from wobblejax._commands import fit_body
-    from wobblejax._plot import _pyplot
+    from wobblejax._plot.fits import plot_fit
 
-    figures = []
-    monkeypatch.setattr(_pyplot().Figure, "savefig", lambda self, *a, **k: figures.append(self))
     ts = np.linspace(0.0, 0.05, 51)
     fit = SimpleNamespace(ts=ts, grf=1e3 * np.sin(20 * ts), model_grf=1e3 * np.sin(20 * ts) + 1.0, rmse=1.0)
-    fit_body.plot_fit(fit, tmp_path / "f.png", "fit-body f.csv\nk1 = 6000 N/m")
-    lines = {line.get_label(): line for line in figures[0].axes[0].lines}
+    fig = plot_fit(fit, "fit-body f.csv\nk1 = 6000 N/m")
+    lines = {line.get_label(): line for line in fig.axes[0].lines}
     data, model = lines["measured"], next(v for k, v in lines.items() if k.startswith("fitted model"))
     assert data.get_zorder() > model.get_zorder() and data.get_color() != model.get_color()
 

@@ -1,5 +1,6 @@
 """The generic fit loop (toy problems) and the shoe fit: Table 2 recovered from pendulum curves."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -113,6 +114,22 @@ def test_generic_fit_matches_scipy_curve_fit():
     assert lo * hi == pytest.approx(result.values["A"] ** 2, rel=1e-12) and lo < popt[0] < hi
     assert result.dof == 57 and result.n_obs == 60
     assert result.rmse == pytest.approx(np.sqrt(np.mean(result.residuals**2)))
+
+
+def test_the_result_carries_its_residuals_as_a_function_of_the_fit_coordinates():
+    """``residual_function(u)`` is the fit's own model (data and fixed values bound): at the optimum
+    it gives the stored residuals, elsewhere the residuals of ``to_values(u)`` computed by hand."""
+    data = toy_data(seed=3)
+    result = fit(decay, {"A": 1.0, "k": 0.5}, data, fixed={"C": 0.1})
+    assert result.to_values(result.u) == pytest.approx(result.values, rel=1e-12)
+    np.testing.assert_allclose(result.to_u(result.values), result.u, rtol=1e-12)
+    at_optimum = result.residual_function(jnp.asarray(result.u))
+    np.testing.assert_allclose(at_optimum, result.residuals, rtol=1e-10, atol=1e-14)
+    u = jnp.asarray(result.u) + jnp.asarray([0.3, -0.2])
+    by_hand = np.exp(float(u[0])) * np.exp(-np.exp(float(u[1])) * data["t"]) + 0.1 - data["y"]
+    np.testing.assert_allclose(jax.jit(result.residual_function)(u), by_hand, rtol=1e-12)
+    chain = np.stack([result.u, result.u + 1.0])  # (S, P): samples map to values column by column
+    assert result.to_values(chain)["A"] == pytest.approx(np.exp(chain[:, 0]), rel=1e-12)
 
 
 def test_generic_fit_lbfgs_fixed_and_explicit_starts():

@@ -62,8 +62,7 @@ def test_the_stance_fits_block_jacobian_equals_forward_mode_over_every_parameter
     from wobblejax import _fit_stances
 
     found = wj.stances(_trace())
-    picks = _fit_stances._pick(found, None)
-    ts, fs = _fit_stances._windows(found, picks, 0.03)
+    ts, fs = found.windows(found.select(), 0.03)
     n = max(len(t) for t in ts)
     grid = _fit_stances._Grid(t1=0.05, save_dt=_fit_stances.SAVE_DT, n_stances=len(ts))
     data = {"ts": jnp.asarray(np.array([np.pad(t, (0, n - len(t)), mode="edge") for t in ts])),

@@ -4,6 +4,7 @@ A notebook fails the test if any cell raises, including its own ``assert`` cells
 notebook, add its file name to NOTEBOOKS.
 """
 
+import re
 from pathlib import Path
 
 import nbformat
@@ -36,3 +37,15 @@ def test_notebook_executes(name, monkeypatch):
     code = [c for c in committed.cells if c.cell_type == "code"]
     assert all(c.get("execution_count") for c in code), f"{name} is not committed executed"
     assert any(o.get("data", {}).get("image/png") for c in code for o in c.get("outputs", [])), f"{name} has no plot"
+
+
+def test_notebooks_use_only_the_public_api():
+    """What a reader copies from a notebook must work with ``import wobblejax as wj``: no code cell
+    imports a private module or name of the package (``wobblejax._x``, ``from wobblejax import _x``)."""
+    private = re.compile(r"wobblejax\._|from\s+wobblejax\s+import\s+\(?\s*_|\bwj\._")
+    for name in NOTEBOOKS:
+        nb = nbformat.read(NOTEBOOK_DIR / name, as_version=4)
+        for k, cell in enumerate(nb.cells):
+            if cell.cell_type == "code":
+                hits = [line for line in cell.source.splitlines() if private.search(line)]
+                assert not hits, f"{name}, cell {k}: {hits[0]!r}"

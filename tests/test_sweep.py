@@ -253,7 +253,7 @@ def test_member_outgrowing_the_default_step_buffer_is_rerun_not_failed():
     c1 = np.array([300.0, 3e4, 300.0, 300.0])
     res = wj.simulate_batch(wj.Body(c1=c1), wj.Shoe.hard(), np.array([0.5, 0.6, 0.7, 0.8]), chunk_size=CHUNK)
     assert res.status.tolist() == [0, 0, 0, 0]
-    assert res.num_steps[1] > _sweep._settings(0.25, 2.0, None, 1e-7, 1e-10, None)["max_steps"] > res.num_steps[0]
+    assert res.num_steps[1] > _sweep.BatchSettings.checked(0.25, 2.0, None, 1e-7, 1e-10, None).max_steps > res.num_steps[0]
     for i in range(4):
         m, status = _single(wj.Body(c1=float(c1[i])), wj.Shoe.hard(), 0.5 + 0.1 * i)
         assert status == 0

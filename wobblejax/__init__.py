@@ -31,21 +31,25 @@ if "equinox" not in sys.modules:
 #: Public name -> the module (under wobblejax) that defines it.
 _EXPORTS = {
     **dict.fromkeys(("read_grf_c3d",), "_c3d"),
+    **dict.fromkeys(("enable_compilation_cache",), "_config"),
     **dict.fromkeys(("contact_force",), "_contact"),
     **dict.fromkeys(("FitResult", "fit"), "_fit"),
     **dict.fromkeys(("ShoeFit", "fit_shoe"), "_fit_shoe"),
     **dict.fromkeys(("StanceFit", "fit_stances"), "_fit_stances"),
     **dict.fromkeys(("ForcePlate", "example_trial", "read_force_plate"), "_forceplate"),
-    **dict.fromkeys(("BodyFit", "Profile", "fit_body", "profile_likelihood"), "_identify"),
+    **dict.fromkeys(("BodyFit", "Profile", "fit_body", "profile_likelihood", "synthetic_grf"), "_identify"),
     **dict.fromkeys(("GrfCurve", "PendulumCurve", "read_grf_csv", "read_pendulum_csv"), "_io"),
     **dict.fromkeys(("METRIC_KEYS", "Metrics", "metrics"), "_metrics"),
     **dict.fromkeys(("STATE_NAMES", "total_energy", "touchdown_state", "vector_field"), "_model"),
+    **dict.fromkeys(("PARAMETERS",), "_names"),
     **dict.fromkeys(("GRAVITY", "Body", "Shoe", "replace"), "_params"),
     **dict.fromkeys(("PendulumRun", "pendulum"), "_pendulum"),
-    **dict.fromkeys(("SensitivityTable", "SobolResult", "gradient", "sensitivity", "sobol"), "_sensitivity"),
+    **dict.fromkeys(("SOBOL_RANGES", "SensitivityTable", "SobolResult", "gradient", "sensitivity", "sobol"),
+                    "_sensitivity"),
     **dict.fromkeys(("STATUS", "Run", "SolveError", "simulate"), "_simulate"),
     **dict.fromkeys(("Stance", "Stances", "stances"), "_stances"),
-    **dict.fromkeys(("BatchResult", "SweepResult", "simulate_batch", "sweep"), "_sweep"),
+    **dict.fromkeys(("BatchResult", "SweepResult"), "_results"),
+    **dict.fromkeys(("simulate_batch", "sweep"), "_sweep"),
 }
 __all__ = sorted(_EXPORTS)
 

@@ -56,7 +56,7 @@ from ._metrics import (
     _take_off_in,
 )
 from ._model import ground_force, vector_field
-from ._params import Body, Shoe
+from ._params import Body, Shoe, unchecked
 from ._simulate import INITIAL_STEP, Run
 from ._solver import Tsit5
 
@@ -77,14 +77,6 @@ _TERM = diffrax.ODETerm(vector_field)
 #: Outputs of the batch, per member, in this order.
 OUTPUTS = ("impact_peak", "impact_time", "active_peak", "active_time", "loading_rate", "max_loading_rate",
            "contact_time", "has_impact_peak", "has_active_peak", "took_off", "status", "num_steps", "short")  # fmt: skip
-
-
-def _models(values: dict):
-    """Body and Shoe with (B,) leaves, unvalidated (tree_unflatten skips __check_init__): bad values
-    become status 1 in the loop instead of an exception."""
-    body = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(Body()), [values[n] for n in Body.FIELDS])
-    shoe = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(Shoe.hard()), [values[n] for n in Shoe.FIELDS])
-    return body, shoe
 
 
 def _force_and_rate(y, k, shoe, area):
@@ -118,7 +110,7 @@ def _where(mask, new, old):
 @eqx.debug.assert_max_traces(max_traces=None)  # counts its traces: eqx.debug.get_num_traces(_loop)
 def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
     """Integrate a (local) batch from touchdown to t1 (s); returns the outputs of ``OUTPUTS``."""
-    body, shoe = _models(values)
+    body, shoe = unchecked(values)  # (B,) leaves; bad values become status 1 in the loop
     v0 = values["v0"]
     n = v0.shape[0]
     # Invalid members (status 1) are solved with the defaults so that they do not spin on NaNs.

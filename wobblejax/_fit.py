@@ -304,6 +304,11 @@ def _params(u, fixed, cfg: _Config) -> dict[str, jax.Array]:
     return out
 
 
+def _fixed_values(fixed: Mapping[str, float], cfg: _Config) -> jax.Array:
+    """The fixed parameters as one array, in ``cfg.fixed_names`` order (what ``_params`` reads)."""
+    return jnp.asarray([float(fixed[n]) for n in cfg.fixed_names], jnp.float64).reshape(len(cfg.fixed_names))
+
+
 def _residual_fn(residuals, cfg, fixed, data):
     def resid(u):
         r = jnp.ravel(residuals(_params(u, fixed, cfg), data))
@@ -500,6 +505,11 @@ class FitResult:
         fisher_eigenvectors: the matching unit eigenvectors, as columns (P, P).
         identifiable: per parameter, False if it lies in an unidentifiable direction.
         warnings: human-readable notes (unidentifiable or poorly determined parameters, ...).
+        u: the optimum in the fit's coordinates (P,): each free parameter through its transform
+            (``to_values(u)`` and ``to_u(values)`` convert).
+        residual_function: ``u (P,) -> residuals (N,)``, the fit's own residuals with its data and
+            fixed values bound; traceable by jax (``jit``, ``jacfwd``): for samplers of the posterior
+            and profiles, which need the model without rebuilding the fit's data.
     """
 
     names: tuple[str, ...]
@@ -529,9 +539,21 @@ class FitResult:
     fisher_eigenvectors: np.ndarray
     identifiable: dict[str, bool]
     warnings: list[str]
+    u: np.ndarray
+    residual_function: Callable[[Any], jax.Array] = dataclasses.field(repr=False, compare=False)
 
     def __getitem__(self, name: str) -> float:
         return self.values[name]
+
+    def to_values(self, u) -> dict[str, Any]:
+        """Free parameters (physical units) from fit coordinates ``u`` (..., P): numpy or jax arrays,
+        e.g. a chain of posterior samples (S, P)."""
+        tfs = [parse_transform(self.transforms[n]) for n in self.names]
+        return {n: t.forward(u[..., i]) for i, (n, t) in enumerate(zip(self.names, tfs, strict=True))}
+
+    def to_u(self, values: Mapping[str, float]) -> np.ndarray:
+        """Fit coordinates (P,) of ``values`` (one number per free name, physical units)."""
+        return np.array([parse_transform(self.transforms[n]).inverse(values[n]) for n in self.names])
 
     @property
     def condition_number(self) -> float:
@@ -673,7 +695,8 @@ def fit(
     names, tfs, u0s, fixed, data, cfg = _prepare(init, data, transforms, fixed, starts, spread, seed, method, max_iter,
                                                  jacobian)  # fmt: skip
     rows = _run_starts(residuals, u0s, fixed, data, cfg, (ftol, xtol, gtol, abandon, screen, merge), n_obs, progress)
-    return _summarise(rows, u0s, names, tfs, fixed, method, n_obs, rcond, time.perf_counter() - t_start)
+    bound = _residual_fn(residuals, cfg, _fixed_values(fixed, cfg), data)  # the loop's own residuals of u
+    return _summarise(rows, u0s, names, tfs, fixed, method, n_obs, rcond, time.perf_counter() - t_start, bound)
 
 
 def _prepare(init, data, transforms, fixed, starts, spread, seed, method, max_iter, jacobian):
@@ -748,7 +771,7 @@ def _run_starts(residuals, u0s, fixed, data, cfg, tols, n_obs, progress):
     from ._programs import run_start  # _run_start as a stored program (traced once across processes)
 
     ftol, xtol, gtol, abandon, screen, merge = tols
-    fixed_values = jnp.asarray([float(fixed[n]) for n in cfg.fixed_names], jnp.float64).reshape(len(cfg.fixed_names))
+    fixed_values = _fixed_values(fixed, cfg)
     rows = []
     best_cost = math.inf
     p = len(cfg.names)
@@ -767,7 +790,7 @@ def _run_starts(residuals, u0s, fixed, data, cfg, tols, n_obs, progress):
     return rows
 
 
-def _summarise(rows, u0s, names, tfs, fixed, method, n_obs, rcond, wall_time_s) -> FitResult:
+def _summarise(rows, u0s, names, tfs, fixed, method, n_obs, rcond, wall_time_s, residual_function) -> FitResult:
     """The best start, its Laplace intervals and warnings, and every start's row: a FitResult."""
     u_all, r_all, j_all, cost_all, it_all, nfev_all, reason_all = (np.stack(col) for col in zip(*rows, strict=True))
     finite = np.isfinite(cost_all)
@@ -839,4 +862,6 @@ def _summarise(rows, u0s, names, tfs, fixed, method, n_obs, rcond, wall_time_s) 
         fisher_eigenvectors=vecs,
         identifiable={n: bool(ident[i]) for i, n in enumerate(names)},
         warnings=warnings,
+        u=np.asarray(u, float),
+        residual_function=residual_function,
     )

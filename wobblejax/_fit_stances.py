@@ -23,6 +23,7 @@ import dataclasses
 import functools
 import math
 from collections.abc import Sequence
+from typing import ClassVar
 
 import diffrax
 import jax
@@ -30,9 +31,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _fit
-from ._identify import FITTABLE, UNITS, _base_values, check_structure
+from ._identify import check_structure
 from ._model import touchdown_state
-from ._params import GRAVITY, Body, Shoe
+from ._names import FIT_UNITS as UNITS
+from ._names import FITTABLE
+from ._params import GRAVITY, Body, Shoe, to_columns
 from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, _solve, simulate
 
 DEFAULT_FREE = ("m1", "k1", "c1", "k2", "c2", "a", "c")
@@ -126,7 +129,15 @@ class StanceFit:
         screened, screen_r2: candidates screened, and the pooled R^2 of each over the window (each
             stance at its best touchdown offset, the shared v0), best first.
         notes: what lies outside the fit, structural notes.
+
+    Class attributes: ``DEFAULT_FREE`` (the shared parameters fitted by default), ``V0_RANGE``
+    (m/s) and ``DT_RANGE`` (s: first contact to the threshold crossing), the bounds of each
+    stance's nuisance parameters.
     """
+
+    DEFAULT_FREE: ClassVar[tuple[str, ...]] = DEFAULT_FREE
+    V0_RANGE: ClassVar[tuple[float, float]] = V0_RANGE
+    DT_RANGE: ClassVar[tuple[float, float]] = DT_RANGE
 
     values: dict[str, float]
     v0: np.ndarray
@@ -181,40 +192,6 @@ class StanceFit:
             "fixed": {k: v for k, v in r.fixed.items()},
             "notes": list(self.notes),
         }
-
-
-def _windows(stances, picks, window):
-    ts, fs = [], []
-    for k in picks:
-        s = stances[k]
-        t, f = s.t[1:-1], s.force[1:-1]  # the samples (not the interpolated crossings)
-        if window is None or window == "active":
-            end = s.metrics["active_time_s"]
-            if not math.isfinite(end):
-                raise ValueError(f"stance {k + 1} has no active peak: give a window in s")
-        else:
-            end = float(window)
-        keep = t <= end + 1e-9
-        if keep.sum() < 4:
-            raise ValueError(f"stance {k + 1} has only {int(keep.sum())} samples in the window")
-        ts.append(t[keep])
-        fs.append(f[keep])
-    return ts, fs
-
-
-def _pick(stances, which) -> list[int]:
-    n = len(stances)
-    if which is None or which == "all":
-        return list(range(n))
-    if isinstance(which, int):
-        if not 1 <= which <= n:
-            raise ValueError(f"stances: a count must be 1 to {n}, got {which}")
-        return list(np.unique(np.round(np.linspace(0, n - 1, which)).astype(int)))
-    picks = [int(k) for k in which]
-    bad = [k for k in picks if not 0 <= k < n]
-    if bad:
-        raise ValueError(f"stance index {bad[0]} out of range (0 to {n - 1})")
-    return list(dict.fromkeys(picks))
 
 
 def _draw(base, free, n, seed, spread, v0_guess):
@@ -331,8 +308,8 @@ def fit_stances(
         raise ValueError("give the body mass (kg)")
     body = Body.for_mass(mass) if body is None else body
     shoe = Shoe.hard() if shoe is None else shoe
-    picks = _pick(stances, which)
-    ts, fs = _windows(stances, picks, window)
+    picks = stances.select(which)
+    ts, fs = stances.windows(picks, window)
     n_k, n_max = len(picks), max(len(t) for t in ts)
     T = np.zeros((n_k, n_max))
     F = np.zeros((n_k, n_max))
@@ -343,7 +320,7 @@ def fit_stances(
     t1 = float(np.ceil((T.max() + DT_RANGE[1]) / SAVE_DT + 2) * SAVE_DT)
     data = {"ts": jnp.asarray(T), "grf": jnp.asarray(F), "weight": jnp.asarray(W),
             "grid": _Grid(t1=t1, save_dt=SAVE_DT, n_stances=n_k)}  # fmt: skip
-    base = _base_values(body, shoe, v0, area)
+    base = to_columns(body, shoe, v0=v0, area=area)
     start_sets = [({n: base[n] for n in free}, v0, np.full(n_k, 0.002), math.nan)]
     screen_r2 = np.array([])
     if screen:

@@ -25,13 +25,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _fit
+from ._names import FIT_UNITS as UNITS
 from ._names import FITTABLE, MIN_SAMPLES
-from ._params import Body, Shoe
+from ._params import Body, Shoe, to_columns
 from ._simulate import simulate
 
-#: Names a GRF fit may free (``FITTABLE``): every Body field, the shoe's a-e, v0 (m/s) and the area
-#: factor A_c; their units:
-UNITS = {**Body.UNITS, **Shoe.UNITS, "v0": "m/s", "area": ""}
+#: A GRF fit may free any name of ``FITTABLE`` (every Body field, the shoe's a-e, v0 in m/s, the area
+#: factor A_c; units ``FIT_UNITS``); by default it frees these:
 DEFAULT_FREE = ("k1", "c1", "k2", "c2")
 DEFAULT_SAVE_DT = 1e-4  # s: the model's grid when the data are not on a uniform grid from t = 0
 
@@ -188,13 +188,6 @@ class BodyFit:
         return out
 
 
-def _base_values(body: Body, shoe: Shoe, v0: float, area: float) -> dict[str, float]:
-    out = {n: float(getattr(body, n)) for n in Body.FIELDS}
-    out.update({n: float(getattr(shoe, n)) for n in Shoe.FIELDS})
-    out.update(v0=float(v0), area=float(area))
-    return out
-
-
 def _check_curve(ts, grf):
     ts, grf = np.asarray(ts, float).ravel(), np.asarray(grf, float).ravel()
     if ts.shape != grf.shape:
@@ -262,7 +255,7 @@ def fit_body(
     structural = check_structure(free)
     if v0 is not None and not (math.isfinite(v0) and v0 >= 0):
         raise ValueError(f"v0 must be finite and >= 0 m/s (downward at touchdown), got {v0:g}")
-    base = _base_values(body, shoe, 0.6 if v0 is None else v0, area)
+    base = to_columns(body, shoe, v0=0.6 if v0 is None else v0, area=area)
     for name, value in dict(extra_fixed or {}).items():
         if name not in base:
             raise ValueError(f"unknown fixed parameter {name!r}")
@@ -406,7 +399,7 @@ def profile_likelihood(
             cost.append(fit.result.cost)
             refits.append(dict(fit.values))
         else:
-            fixed = {**_base_values(best.body, best.shoe, best.v0, best.area), **extra, name: float(value)}
+            fixed = {**to_columns(best.body, best.shoe, v0=best.v0, area=best.area), **extra, name: float(value)}
             data = {
                 "ts": jnp.asarray(best.ts),
                 "grf": jnp.asarray(best.grf),

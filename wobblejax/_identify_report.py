@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ._atomic import default_mode
-from ._identify import UNITS
+from ._names import FIT_UNITS as UNITS
 from ._params import GRAVITY, Body
 from ._reproduce import check_output_dir
 from ._simulate import simulate
@@ -33,14 +33,13 @@ def _model_curve(body, shoe, area, v0, dt, t):
 
 
 def _figures(found, fit, table_body, shoe, out: Path) -> dict:
-    from ._commands.fit_body import plot_stance_fit
-    from ._commands.stances import plot_stances
-    from ._plot import _pyplot
+    from ._plot import save_figure
+    from ._plot.fits import plot_fitted_ensemble, plot_stance_fit
+    from ._plot.stances import plot_stances
 
     files = {"stances": "stances.png", "fit": "fit.png", "ensemble": "ensemble.png"}
-    plot_stances(found, out / files["stances"], f"{len(found)} stances (threshold {found.threshold:g} N)")
-    plot_stance_fit(fit, out / files["fit"], f"{len(fit.stances_used)} stances fitted")
-    plt = _pyplot()
+    save_figure(plot_stances(found, f"{len(found)} stances (threshold {found.threshold:g} N)"), out / files["stances"])
+    save_figure(plot_stance_fit(fit, f"{len(fit.stances_used)} stances fitted"), out / files["fit"])
     t, mean, sd, _ = found.ensemble_curves()
     end = float(np.nanmean(found.metric("active_time_s")))
     keep = t <= end
@@ -48,18 +47,9 @@ def _figures(found, fit, table_body, shoe, out: Path) -> dict:
     v0, dt = float(np.mean(fit.v0)), float(np.mean(fit.dt))
     fitted = _model_curve(fit.body, fit.shoe, fit.area, v0, dt, t)
     table = _model_curve(table_body, shoe, fit.area, v0, dt, t)
-    fig, ax = plt.subplots(figsize=(7, 4.4), layout="constrained")
-    ax.fill_between(t * 1e3, mean - sd, mean + sd, color="0.8", lw=0, label="measured mean +- SD")
-    ax.plot(t * 1e3, mean, color="k", lw=1.4, label="measured mean")
-    ax.plot(t * 1e3, table, color="C0", lw=1.4, ls="--", label="Table 1 scaled to the runner")
-    ax.plot(t * 1e3, fitted, color="C3", lw=1.6, label="fitted model")
-    ax.set_xlabel("time since threshold touchdown (ms)")
-    ax.set_ylabel("vertical GRF (N)")
-    ax.set_title(f"touchdown to the active peak; mean v0 {v0:.2f} m/s, offset {dt * 1e3:.1f} ms", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(frameon=False, fontsize=8)
-    fig.savefig(out / files["ensemble"], dpi=130)
-    plt.close(fig)
+    fig = plot_fitted_ensemble(t, mean, sd, {"Table 1 scaled to the runner": table, "fitted model": fitted},
+                               f"touchdown to the active peak; mean v0 {v0:.2f} m/s, offset {dt * 1e3:.1f} ms")
+    save_figure(fig, out / files["ensemble"])
     r2 = lambda m: 1 - float(np.sum((m - mean) ** 2) / np.sum((mean - mean.mean()) ** 2))  # noqa: E731
     return {"files": files, "r2_ensemble": r2(fitted), "r2_table": r2(table), "t": t, "mean": mean, "fitted": fitted}
 

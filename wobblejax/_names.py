@@ -70,8 +70,14 @@ PARAMETERS = BODY_FIELDS + SHOE_FIELDS + ("v0",)
 PARAMETER_UNITS = {**BODY_UNITS, **SHOE_UNITS, "v0": "m/s"}
 #: What a sweep can vary: any field, v0 (m/s), r_lm = m1/m2 at constant m1 + m2, r_um = m3/m4 likewise.
 GRID_NAMES = BODY_FIELDS + SHOE_FIELDS + ("v0", "r_lm", "r_um")
+#: The mass ratios (section 2): ratio -> (numerator, denominator) masses, whose sum a ratio change keeps.
+RATIOS = {"r_lm": ("m1", "m2"), "r_um": ("m3", "m4")}
+#: Unit of each name a sweep can vary (the ratios have none).
+GRID_UNITS = {**BODY_UNITS, **SHOE_UNITS, "v0": "m/s", "r_lm": "", "r_um": ""}
 #: What ``fit_body`` can fit: any field, v0 (m/s) and the contact-area factor A_c.
 FITTABLE = BODY_FIELDS + SHOE_FIELDS + ("v0", "area")
+#: Unit of each fittable name.
+FIT_UNITS = {**BODY_UNITS, **SHOE_UNITS, "v0": "m/s", "area": ""}
 
 #: Pendulum test defaults (``wobblejax.pendulum``): striking mass (kg), impact velocity (m/s),
 #: sample spacing (s, 10 kHz).

@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._names import BODY_UNITS, DAMPERS, MASSES, SHOE_FIELDS, SHOE_UNITS, SPRINGS, check_field, check_range
+from ._names import BODY_UNITS, DAMPERS, MASSES, RATIOS, SHOE_FIELDS, SHOE_UNITS, SPRINGS, check_field, check_range
 from ._names import EXPONENT_RANGE as EXPONENT_RANGE
 from ._names import GRAVITY as GRAVITY
 
@@ -124,12 +124,10 @@ class Body(eqx.Module):
         """A copy with the lower (m1/m2) and/or upper (m3/m4) mass ratio set, each segment's total
         mass kept (section 2: "varied while the total mass ... remained the same")."""
         changes = {}
-        if r_lm is not None:
-            lower = self.m1 + self.m2
-            changes.update(m1=lower * r_lm / (1 + r_lm), m2=lower / (1 + r_lm))
-        if r_um is not None:
-            upper = self.m3 + self.m4
-            changes.update(m3=upper * r_um / (1 + r_um), m4=upper / (1 + r_um))
+        for name, ratio in (("r_lm", r_lm), ("r_um", r_um)):
+            if ratio is not None:
+                top, bottom = RATIOS[name]
+                changes.update(zip((top, bottom), split_mass(getattr(self, top) + getattr(self, bottom), ratio)))
         return replace(self, **changes)
 
     def invalid(self) -> jax.Array:
@@ -196,3 +194,29 @@ def replace(params, **changes):
         raise ValueError(f"unknown {type(params).__name__} field {sorted(unknown)[0]!r}")
     values.update(changes)
     return type(params)(**values)
+
+
+def split_mass(total, ratio):
+    """``(top, bottom)`` masses (kg) with ``top / bottom = ratio`` and ``top + bottom = total``: a mass
+    ratio of section 2 (``RATIOS``: r_lm = m1/m2, r_um = m3/m4) set at constant segment mass. Numbers,
+    numpy or jax arrays."""
+    return total * ratio / (1 + ratio), total / (1 + ratio)
+
+
+def to_columns(body: Body, shoe: Shoe, **extra) -> dict[str, float]:
+    """The model as one row of numbers: every Body field, every Shoe field (SI units, Tables 1-2 order),
+    then ``extra`` (e.g. ``v0=0.6, area=2.0``), as floats."""
+    row = {n: float(getattr(body, n)) for n in Body.FIELDS}
+    row.update({n: float(getattr(shoe, n)) for n in Shoe.FIELDS})
+    row.update({n: float(v) for n, v in extra.items()})
+    return row
+
+
+def unchecked(values) -> tuple[Body, Shoe]:
+    """Body and Shoe from ``values[field]`` (numbers or arrays, e.g. a batch's (B,) columns) without the
+    range checks: ``tree_unflatten`` skips ``__check_init__``, so under jit/vmap an out-of-range member
+    becomes status 1 (NaN metrics) instead of an error. Also for trees of derivatives, which are not
+    parameters."""
+    body = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(Body()), [values[n] for n in Body.FIELDS])
+    shoe = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(Shoe.hard()), [values[n] for n in Shoe.FIELDS])
+    return body, shoe

@@ -286,7 +286,7 @@ def jacobian_forward(body, shoe, v0, area, rtol, atol, names, t1, save_dt, max_s
     """``_sensitivity._jacobian_forward`` of concrete scalar inputs as a stored program: the same
     ``(values, d_body, d_shoe, d_v0, status)``, with ``d_body``, ``d_shoe`` a Body and a Shoe."""
     from ._names import BODY_FIELDS, SHOE_FIELDS
-    from ._params import Body, Shoe
+    from ._params import Body, Shoe, unchecked
 
     settings = dict(names=tuple(names), t1=float(t1), save_dt=float(save_dt), max_steps=int(max_steps))
 
@@ -306,9 +306,7 @@ def jacobian_forward(body, shoe, v0, area, rtol, atol, names, t1, save_dt, max_s
     shoe_values = np.array([float(getattr(shoe, n)) for n in SHOE_FIELDS])
     args = (body_values, shoe_values) + tuple(np.asarray(x, np.float64) for x in (v0, area, rtol, atol))
     values, d_body, d_shoe, d_v0, status = run("jacobian_forward", build, args, **settings)
-    unchecked = lambda cls, d: jax.tree_util.tree_unflatten(  # noqa: E731  (derivatives, not parameters: no range check)
-        jax.tree_util.tree_structure(cls.hard() if cls is Shoe else cls()), [d[n] for n in cls.FIELDS])
-    return values, unchecked(Body, d_body), unchecked(Shoe, d_shoe), d_v0, status
+    return values, *unchecked({**d_body, **d_shoe}), d_v0, status  # derivatives: no range check
 
 
 def batch(mesh, t1: float, rows: int, members: dict, area, rtol, atol, max_steps):

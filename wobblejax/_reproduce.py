@@ -17,6 +17,7 @@ import numpy as np
 
 from ._atomic import default_mode
 from ._metrics import Metrics, metrics
+from ._names import RATIOS  # the mass-ratio sweeps hold each pair's sum constant (section 2)
 from ._params import GRAVITY, Body, Shoe
 from ._simulate import Run, simulate
 
@@ -34,8 +35,6 @@ SWEEPS = {
     "fig3e": ("m4", "upper wobbling mass m4 (kg)", [38.34, 44.34, 50.34, 56.34, 62.34]),
     "fig3f": ("r_um", "upper mass ratio r_um = m3/m4", [0.12, 0.25, 0.42, 0.64]),
 }
-#: The mass-ratio sweeps hold these sums constant (section 2).
-RATIO_TOTALS = {"r_lm": ("m1", "m2"), "r_um": ("m3", "m4")}
 
 
 def table1_value(param: str) -> float:
@@ -43,8 +42,8 @@ def table1_value(param: str) -> float:
     body = Body()
     if param == "v0":
         return V0
-    if param in RATIO_TOTALS:
-        top, bottom = RATIO_TOTALS[param]
+    if param in RATIOS:
+        top, bottom = RATIOS[param]
         return float(getattr(body, top)) / float(getattr(body, bottom))
     return float(getattr(body, param))
 
@@ -83,9 +82,9 @@ class Family:
     @property
     def held(self) -> str:
         """``m1 + m2 = 12.15 kg held constant`` for a mass-ratio family, else ``""``."""
-        if self.name not in RATIO_TOTALS:
+        if self.name not in RATIOS:
             return ""
-        top, bottom = RATIO_TOTALS[self.name]
+        top, bottom = RATIOS[self.name]
         total = float(getattr(Body(), top)) + float(getattr(Body(), bottom))
         return f"{top} + {bottom} = {total:g} kg held constant"
 
@@ -162,7 +161,7 @@ def loading_stiffness(run: Run) -> tuple[tuple[float, float, float, float], ...]
     minimum to the active peak. Each is a least-squares line over the region's straight part (the
     longest stretch where dF/dx3 varies by at most ``STRAIGHT_FACTOR``), returned as
     (slope N/m, intercept N, x3 from m, x3 to m) per region."""
-    from ._plot import loading_end
+    from ._plot.grf import loading_end
 
     m = metrics(run)
     ts, f, x3 = np.asarray(run.ts), np.asarray(run.grf), np.asarray(run.states[:, 2])
@@ -269,71 +268,6 @@ def check_claims(r: Results) -> list[Claim]:
     return claims
 
 
-# ----------------------------------------------------------------------------------------------- figures
-#: The paper's hard-shoe impact peak (section 3, Fig. 2a): 1353 N at about 23 ms.
-PAPER_IMPACT = (0.023, 1353.0)
-
-
-def figure_2a(r: Results):
-    """The soft and hard shoes' GRF, with the paper's hard-shoe impact peak beside them."""
-    from ._plot import plot_grf
-
-    t, f = PAPER_IMPACT
-    return plot_grf([r.soft, r.hard], ["soft shoe", "hard shoe"], colors=["C0", "C3"],
-                    points=[(t, f, f"paper, hard shoe: {f:.0f} N at about {1e3 * t:.0f} ms")],
-                    title=f"Fig. 2a: soft vs hard shoe (Table 1 body, v0 = {V0} m/s)")  # fmt: skip
-
-
-def figure_2b(r: Results):
-    """GRF against m3's displacement over the loading phase; each region's fitted line drawn across
-    the region (black), over the stretch it was fitted to (grey band)."""
-    from ._plot import loading_end, plot_grf_displacement
-
-    fig = plot_grf_displacement(r.hard, title="Fig. 2b: GRF vs m3 displacement, loading phase, hard shoe")
-    ax = fig.axes[0]
-    m = metrics(r.hard)
-    x3 = np.asarray(r.hard.states[: loading_end(r.hard, m) + 1, 2])
-    impact_x = float(np.interp(float(m.impact_time), np.asarray(r.hard.ts)[: len(x3)], x3))
-    regions = ((0.0, impact_x), (r.stiffness[1][2], float(x3[-1])))  # touchdown to impact; on to the end
-    for (slope, intercept, lo, hi), (a, b), ls in zip(r.stiffness, regions, ("--", ":"), strict=True):
-        x = np.linspace(lo, hi, 20)
-        ax.plot(x * 1e3, slope * x + intercept, "-", color="0.5", lw=7, alpha=0.35, solid_capstyle="butt", zorder=1)
-        x = np.linspace(min(a, lo), max(b, hi), 40)
-        ax.plot(x * 1e3, slope * x + intercept, ls, color="k", lw=1.3, zorder=3,
-                label=f"slope {slope / 1e3:.0f} kN/m, fitted over {1e3 * lo:.1f}-{1e3 * hi:.1f} mm")  # fmt: skip
-    ax.set_ylim(0, 1.08 * float(np.max(np.asarray(r.hard.grf)[: loading_end(r.hard, m) + 1])))
-    ax.legend(frameon=False, fontsize=8, loc="lower right", title_fontsize=8,
-              title=f"grey: the straight part (dF/dx3 varies by under a factor {STRAIGHT_FACTOR:g})")  # fmt: skip
-    return fig
-
-
-def figure_family(key: str, fam: Family):
-    """One sweep's GRF curves, the Table 1 member thicker, a mass ratio's constant sum named."""
-    from ._plot import plot_grf
-
-    held = f" ({fam.held})" if fam.held else ""
-    return plot_grf(fam.runs, [fam.value_label(k) for k in range(len(fam.runs))], legend_title=fam.label,
-                    highlight=fam.table1, title=f"Fig. {key[3:]}: {fam.label}, hard shoe{held}")  # fmt: skip
-
-
-def _figures(r: Results, out: Path) -> dict[str, str]:
-    from ._plot import _pyplot
-
-    plt = _pyplot()
-    files = {}
-
-    def save(fig, name):
-        fig.savefig(out / name, dpi=130)
-        plt.close(fig)
-        files[name.split(".")[0]] = name
-
-    save(figure_2a(r), "fig2a.png")
-    save(figure_2b(r), "fig2b.png")
-    for key, fam in r.families.items():
-        save(figure_family(key, fam), f"{key}.png")
-    return files
-
-
 # ------------------------------------------------------------------------------------------------ report
 def _table(rows: list[list[str]], header: list[str]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -428,7 +362,9 @@ def write_report(r: Results, out: str | os.PathLike = "wobblejax-report") -> Pat
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     os.chmod(tmp, default_mode(directory=True))  # mkdtemp makes it 0o700
     try:
-        files = _figures(r, tmp)
+        from ._plot.paper import save_figures
+
+        files = save_figures(r, tmp)
         parts = [
             "# Liu & Nigg (2000) reproduced with wobblejax",
             "",

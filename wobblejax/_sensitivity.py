@@ -33,7 +33,7 @@ from ._metrics import METRIC_KEYS, metrics
 from ._names import METRIC_UNITS, PARAMETERS
 from ._names import PARAMETER_UNITS as PARAMETER_UNITS
 from ._names import SENSITIVITY_METRICS as DEFAULT_METRICS
-from ._params import Body, Shoe
+from ._params import Body, Shoe, to_columns, unchecked
 from ._simulate import (
     DEFAULT_ATOL,
     DEFAULT_MAX_STEPS,
@@ -250,10 +250,7 @@ def sensitivity(
     values = np.asarray(values)
     table_values = {m: float(values[i]) for i, m in enumerate(names)}
     derivatives = {m: {p: float(columns[p][i]) for p in PARAMETERS} for i, m in enumerate(names)}
-    at = {n: float(getattr(body, n)) for n in Body.FIELDS}
-    at.update({n: float(getattr(shoe, n)) for n in Shoe.FIELDS})
-    at["v0"] = float(v0)
-    return SensitivityTable(table_values, derivatives, at)
+    return SensitivityTable(table_values, derivatives, to_columns(body, shoe, v0=v0))
 
 
 # --------------------------------------------------------------------------------------- global
@@ -314,13 +311,10 @@ def evaluate_batch(
     unknown = set(columns) - set(PARAMETERS)
     if unknown:
         raise ValueError(f"unknown parameter {sorted(unknown)[0]!r}")
-    defaults = {**{f: getattr(Body(), f) for f in Body.FIELDS}, **{f: getattr(Shoe.hard(), f) for f in Shoe.FIELDS}}
-    defaults["v0"] = 0.6
+    defaults = to_columns(Body(), Shoe.hard(), v0=0.6)
     col = {p: samples[:, i] for i, p in enumerate(columns)}
     values = {p: col[p] if p in col else float(defaults[p]) for p in PARAMETERS}
-    # Unvalidated pytrees (tree_unflatten): an out-of-range row is a failed member (NaN), not an error.
-    body = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(Body()), [values[f] for f in Body.FIELDS])
-    shoe = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(Shoe.hard()), [values[f] for f in Shoe.FIELDS])
+    body, shoe = unchecked(values)  # an out-of-range row is a failed member (NaN), not an error
     res = simulate_batch(body, shoe, values["v0"], t1=t1, save_dt=save_dt, rtol=rtol, atol=atol, max_steps=max_steps,
                          chunk_size=chunk, progress=progress or False)  # fmt: skip
     return np.stack([np.asarray(getattr(res.metrics, m), dtype=np.float64) for m in names], axis=1)
@@ -401,62 +395,3 @@ def sobol(
     mean = {m: float(np.mean(outputs[:, i])) for i, m in enumerate(names)}
     std = {m: float(np.std(outputs[:, i])) for i, m in enumerate(names)}
     return SobolResult(S1, S1c, ST, STc, ranges, n, len(samples), conf_level, mean, std, n_dropped)
-
-
-# ----------------------------------------------------------------------------------------- plots
-
-_METRIC_LABELS = {
-    "impact_peak": "impact peak",
-    "impact_time": "time of impact peak",
-    "active_peak": "active peak",
-    "active_time": "time of active peak",
-    "loading_rate": "average loading rate",
-    "max_loading_rate": "max loading rate (20-80%)",
-    "contact_time": "contact time",
-}
-
-
-def _owned(parameter: str) -> str:
-    """A tornado label naming who owns the parameter: ``body k1``, ``shoe c``, ``shoe b*``, ``v0``."""
-    if parameter in Body.FIELDS:
-        return f"body {parameter}"
-    if parameter in Shoe.FIELDS:
-        return f"shoe {parameter}" + ("*" if parameter in ("b", "d", "e") else "")
-    return parameter
-
-
-def plot_tornado(table: SensitivityTable, *, metrics: Sequence[str] | None = None, top: int = 18, title: str = ""):
-    """Tornado chart of the elasticities (d ln metric / d ln parameter), one panel per metric.
-
-    Bars are sorted by magnitude, largest on top; ``top`` keeps the largest ones. Returns the figure.
-    """
-    from ._plot import _pyplot
-
-    plt = _pyplot()
-    names = list(metrics or table.elasticities)
-    fig, axes = plt.subplots(1, len(names), figsize=(3.3 * len(names) + 0.8, 0.26 * min(top, 18) + 1.6),
-                             layout="constrained", squeeze=False)  # fmt: skip
-    for ax, m in zip(axes[0], names, strict=True):
-        row = {p: v for p, v in table.elasticities[m].items() if math.isfinite(v)}
-        order = sorted(row, key=lambda p: abs(row[p]))[-top:]
-        vals = [row[p] for p in order]
-        colors = ["C3" if v > 0 else "C0" for v in vals]
-        ax.barh(range(len(order)), vals, color=colors)
-        ax.set_yticks(range(len(order)), [_owned(p) for p in order], fontsize=8)
-        ax.axvline(0.0, color="k", lw=0.8)
-        ax.set_xlabel("elasticity  d ln(metric) / d ln(parameter)", fontsize=8)
-        value = table.values[m]
-        unit = METRIC_UNITS[m]
-        if unit == "s":
-            shown = f"{value * 1e3:.2f} ms"
-        elif unit == "N/s":
-            shown = f"{value / 1e3:.4g} kN/s"
-        else:
-            shown = f"{value:.4g} {unit}"
-        ax.set_title(f"{_METRIC_LABELS[m]} ({shown})", fontsize=9)
-        ax.grid(axis="x", alpha=0.3)
-        ax.tick_params(axis="x", labelsize=8)
-    note = ("+1% in a parameter changes the metric by (elasticity)%; red: metric rises, blue: metric falls\n"
-            "* exponents b, d, e: their elasticities depend on the unit of x1 (here m), since x^b = (x/1 m)^b")  # fmt: skip
-    fig.suptitle(f"{title or 'Local sensitivity'}\n{note}", fontsize=9)
-    return fig

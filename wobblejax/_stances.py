@@ -167,6 +167,43 @@ class Stances:
         """One metric (``impact_peak_N``, ``impact_peak_BW`` ...) of every stance."""
         return np.array([s.to_dict(self.bw_N).get(key, math.nan) for s in self.stances], float)
 
+    def select(self, which=None) -> list[int]:
+        """Indices (0-based) of the stances ``which`` names: None or ``"all"``, a count (spread evenly
+        over the trial), or a list of indices (repeats dropped, order kept)."""
+        n = len(self.stances)
+        if which is None or which == "all":
+            return list(range(n))
+        if isinstance(which, int | np.integer):
+            if not 1 <= which <= n:
+                raise ValueError(f"stances: a count must be 1 to {n}, got {which}")
+            return [int(k) for k in np.unique(np.round(np.linspace(0, n - 1, which)).astype(int))]
+        picks = [int(k) for k in which]
+        bad = [k for k in picks if not 0 <= k < n]
+        if bad:
+            raise ValueError(f"stance index {bad[0]} out of range (0 to {n - 1})")
+        return list(dict.fromkeys(picks))
+
+    def windows(self, picks, window=None) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """``(ts, fs)``: the samples (s since touchdown, N) of each stance in ``picks`` from touchdown
+        to the end of ``window``: ``"active"`` or None (its active peak) or a time (s). The
+        interpolated threshold crossings are left out: only measured samples."""
+        ts, fs = [], []
+        for k in picks:
+            s = self.stances[k]
+            t, f = s.t[1:-1], s.force[1:-1]
+            if window is None or window == "active":
+                end = s.metrics["active_time_s"]
+                if not math.isfinite(end):
+                    raise ValueError(f"stance {k + 1} has no active peak: give a window in s")
+            else:
+                end = float(window)
+            keep = t <= end + 1e-9
+            if keep.sum() < 4:
+                raise ValueError(f"stance {k + 1} has only {int(keep.sum())} samples in the window")
+            ts.append(t[keep])
+            fs.append(f[keep])
+        return ts, fs
+
     def ensemble_curves(self, dt: float | None = None):
         """``(t, mean, sd, n)``: the stances on a common time grid since touchdown (s; step ``dt``,
         default the sampling step), mean and SD (N) over the stances still in contact, their count."""

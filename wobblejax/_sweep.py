@@ -6,18 +6,14 @@ the loop and refined as :func:`wobblejax.metrics` refines them), under one ``jit
 the chunk's batch axis sharded over every device JAX sees (all processes, with ``jax.distributed``),
 each device running its own loop. With a save grid (``save_dt`` given) a member is
 ``simulate`` itself, vmapped, for comparisons with it. Results are plain numpy arrays, in member
-order, on every process.
+order, on every process. Their classes (``_results``), the on-disk store behind ``out=``/``resume``
+(``_store``), the progress bar (``_progress``) and the processes' barriers (``_processes``) live apart.
 """
 
 from __future__ import annotations
 
-import hashlib
-import itertools
-import json
+import dataclasses
 import math
-import sys
-import zipfile
-from pathlib import Path
 
 import diffrax
 import equinox as eqx
@@ -25,31 +21,28 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._atomic import atomic_path
 from ._batch import MAX_RECORD_ROWS, RECORD_ROWS
-from ._metrics import IMPACT_WINDOW, METRIC_KEYS, Metrics, _metrics_one
+from ._metrics import IMPACT_WINDOW, METRIC_KEYS, _metrics_one
 from ._model import touchdown_state
-from ._names import GRID_NAMES
-from ._params import Body, Shoe
+from ._names import GRID_NAMES, RATIOS
+from ._params import Body, Shoe, split_mass, to_columns, unchecked
+from ._processes import barrier
+from ._progress import chunk_bar
+from ._results import FLAG_NAMES, BatchResult, SweepResult
 from ._simulate import (
     DEFAULT_ATOL,
     DEFAULT_MAX_STEPS,
     DEFAULT_RTOL,
     DEFAULT_SAVE_DT,
-    STATUS,
     _solve,
     fine_count,
-    simulate,
 )
+from ._store import ChunkStore, fingerprint
 
 #: rtol of the batch path at the solver's steps (``save_dt=None``; on a save grid, simulate's
 #: ``DEFAULT_RTOL``): with every feature finished on the solution its metrics stay within 1e-5 here
 #: (the evidence: benchmarks/RESULTS.md, notes 14, 17 and 18; the README's Accuracy section).
 BATCH_RTOL = 1e-6
-
-#: Grid names besides the Body and Shoe fields: touchdown velocity (m/s) and the mass ratios of
-#: section 2, r_lm = m1/m2 at constant m1 + m2 and r_um = m3/m4 at constant m3 + m4.
-UNITS = {**Body.UNITS, **Shoe.UNITS, "v0": "m/s", "r_lm": "", "r_um": ""}
 
 #: Members per device in a chunk when ``chunk_size`` is not given (larger chunks amortize each
 #: kernel's dispatch; the measurements: benchmarks/RESULTS.md, "Devices and chunk size"). Smaller
@@ -69,9 +62,6 @@ BATCH_SAVE_DT = None
 BATCH_STEPS_PER_SECOND = 1024
 FINE_DT = DEFAULT_SAVE_DT
 FINE_UNTIL = IMPACT_WINDOW
-
-_FLAG_NAMES = ("has_impact_peak", "has_active_peak", "took_off")
-_FORMAT = "wobblejax-sweep-1"
 
 
 # --------------------------------------------------------------------------------------------
@@ -95,15 +85,9 @@ def save_times(t1: float, save_dt: float) -> np.ndarray:
 def _chunk(members, area, rtol, atol, *, t1: float, save_dt: float, max_steps: int):
     # Save at the solver's steps, or at save times that are a constant of the compiled program.
     ts = None if save_dt is None else save_times(t1, save_dt)
-    body_names, shoe_names = Body.FIELDS, Shoe.FIELDS
 
     def one(values):
-        # tree_at-free construction: unflatten skips __check_init__, so bad values reach the
-        # in-jit check of simulate and become status 1 instead of an exception.
-        body = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(Body()), [values[n] for n in body_names])
-        shoe = jax.tree_util.tree_unflatten(
-            jax.tree_util.tree_structure(Shoe.hard()), [values[n] for n in shoe_names]
-        )
+        body, shoe = unchecked(values)  # bad values reach simulate's in-jit check: status 1, not an exception
         # The one solve path of simulate (throw=False), saving at the batch save times.
         # v0 < 0 (moving up at "touchdown") is invalid input, as in simulate: NaN makes it status 1.
         y0 = jnp.where(values["v0"] >= 0, touchdown_state(values["v0"]), jnp.nan)
@@ -117,30 +101,13 @@ def _chunk(members, area, rtol, atol, *, t1: float, save_dt: float, max_steps: i
     return jax.vmap(one)(members)
 
 
-#: How long a process waits for the others at a barrier (ms): one may still be compiling.
-BARRIER_TIMEOUT_MS = 3_600_000
-_BARRIERS = itertools.count()
-
-
-def _barrier(name: str) -> None:
-    """Wait for every process (jax.distributed's coordination service, no device collective) before a
-    collective: gloo sets a collective up with a 30 s deadline, shorter than one process may spend
-    compiling while another waits (the loopback test failed so under load). Every process passes the
-    same barriers in the same order, so the counter names them alike."""
-    from jax._src import distributed  # the coordination client: jax has no public barrier without a collective
-
-    client = distributed.global_state.client
-    if client is not None:
-        client.wait_at_barrier(f"wobblejax-{name}-{next(_BARRIERS)}", timeout_in_ms=BARRIER_TIMEOUT_MS)
-
-
 def _mesh(devices=None):
     devices = np.array(jax.devices() if devices is None else list(devices))
     return jax.sharding.Mesh(devices, ("batch",))
 
 
 def _compute_chunk(
-    members: dict[str, np.ndarray], settings: dict, mesh, rows: int = RECORD_ROWS
+    members: dict[str, np.ndarray], settings: BatchSettings, mesh, rows: int = RECORD_ROWS
 ) -> dict[str, np.ndarray]:
     """Run one padded chunk sharded over the mesh; return numpy arrays (on every process).
 
@@ -150,206 +117,50 @@ def _compute_chunk(
     global_in = {
         k: jax.make_array_from_callback(v.shape, sharding, lambda idx, v=v: v[idx]) for k, v in members.items()
     }
-    scalars = [jnp.asarray(settings[k], jnp.float64) for k in ("area", "rtol", "atol")]
-    if settings["save_dt"] is None:
+    scalars = [jnp.asarray(x, jnp.float64) for x in (settings.area, settings.rtol, settings.atol)]
+    if settings.save_dt is None:
         from ._programs import batch  # _batch.compiled(...)(...) as a stored program (traced once across processes)
 
-        tree = batch(mesh, settings["t1"], rows, global_in, *scalars, jnp.int32(settings["max_steps"]))
+        tree = batch(mesh, settings.t1, rows, global_in, *scalars, jnp.int32(settings.max_steps))
     else:
-        m, status, steps = _chunk(global_in, *scalars, t1=settings["t1"], save_dt=settings["save_dt"],
-                                  max_steps=settings["max_steps"])  # fmt: skip
-        tree = {**{name: getattr(m, name) for name in METRIC_KEYS}, **{n: getattr(m, n) for n in _FLAG_NAMES}}
+        m, status, steps = _chunk(global_in, *scalars, t1=settings.t1, save_dt=settings.save_dt,
+                                  max_steps=settings.max_steps)  # fmt: skip
+        tree = {**{name: getattr(m, name) for name in METRIC_KEYS}, **{n: getattr(m, n) for n in FLAG_NAMES}}
         tree.update(status=status, num_steps=steps, short=jnp.zeros_like(status, bool))
     if jax.process_count() > 1:
         from jax.experimental import multihost_utils
 
-        _barrier("chunk")
+        barrier("chunk")
         tree = multihost_utils.process_allgather(tree, tiled=True)
     part = {k: np.array(v) for k, v in tree.items()}
     short = part.pop("short")
     # Members that outgrew the first step limit run again with simulate's, and members whose rise to
     # the impact peak outgrew the record with a longer one (every process sees the same gathered
     # status, so all of them take this branch together).
-    again = np.flatnonzero(((part["status"] == 2) & bool(settings["retry_max_steps"])) | short)
-    if again.size and (settings["retry_max_steps"] or rows < MAX_RECORD_ROWS):
+    again = np.flatnonzero(((part["status"] == 2) & bool(settings.retry_max_steps)) | short)
+    if again.size and (settings.retry_max_steps or rows < MAX_RECORD_ROWS):
         ndev = mesh.devices.size
         size = int(math.ceil((1 << (again.size - 1).bit_length()) / ndev) * ndev)
         picked = np.concatenate([again, np.repeat(again[-1:], size - again.size)])
-        larger = {**settings, "max_steps": settings["retry_max_steps"] or settings["max_steps"], "retry_max_steps": 0}
+        larger = dataclasses.replace(settings, max_steps=settings.retry_max_steps or settings.max_steps, retry_max_steps=0)
         redo = _compute_chunk({k: v[picked] for k, v in members.items()}, larger, mesh,
                               rows=4 * rows if short.any() else rows)  # fmt: skip
         for k in part:
             part[k][again] = redo[k][: again.size]
     elif short.any():  # a rise longer than the longest record: reported as a step limit, never truncated
         part["status"][short] = 2
-        for name in list(METRIC_KEYS) + list(_FLAG_NAMES):
-            part[name][short] = False if name in _FLAG_NAMES else np.nan
+        for name in list(METRIC_KEYS) + list(FLAG_NAMES):
+            part[name][short] = False if name in FLAG_NAMES else np.nan
     return part
-
-
-# --------------------------------------------------------------------------------------------
-# Results.
-
-
-class BatchResult:
-    """Metrics of a batch (``simulate_batch``), one entry per member, in member order.
-
-    Attributes:
-        metrics: a :class:`wobblejax.Metrics` of numpy arrays shaped ``(n,)``; NaN where a member
-            failed or a feature does not exist.
-        status: per-member code of ``wobblejax.STATUS`` (0 ok, 1 invalid input, 2 step limit ...).
-        num_steps: accepted solver steps per member.
-        chunks_computed, chunks_loaded: how many chunks this call computed, and read back from ``out``.
-    """
-
-    def __init__(self, columns: dict[str, np.ndarray], shape: tuple[int, ...], chunks_computed=0, chunks_loaded=0):
-        self._columns = {k: v.reshape(shape) for k, v in columns.items()}
-        fields = {n: self._columns[n] for n in list(METRIC_KEYS) + list(_FLAG_NAMES)}
-        self.metrics = Metrics(**fields)
-        self.status = self._columns["status"]
-        self.num_steps = self._columns["num_steps"]
-        self.chunks_computed = chunks_computed
-        self.chunks_loaded = chunks_loaded
-
-    @property
-    def shape(self) -> tuple[int, ...]:
-        return self.status.shape
-
-    @property
-    def ok(self) -> np.ndarray:
-        return self.status == 0
-
-    def failures(self) -> dict[str, int]:
-        """Number of failed members by reason."""
-        codes, counts = np.unique(self.status[self.status != 0], return_counts=True)
-        return {STATUS.get(int(c), str(int(c))): int(n) for c, n in zip(codes, counts, strict=True)}
-
-
-class SweepResult(BatchResult):
-    """A :class:`BatchResult` on a Cartesian grid (``sweep``): arrays shaped like the grid.
-
-    Attributes:
-        grid: the axes, ``{name: 1-D values}`` in keyword order (SI units, ``UNITS``).
-        body, shoe, v0, t1: the base model the grid varies.
-    """
-
-    def __init__(self, columns, grid: dict[str, np.ndarray], base, **counts):
-        super().__init__(columns, tuple(len(v) for v in grid.values()), **counts)
-        self.grid = grid
-        self.body, self.shoe, self.v0, self.t1, self.area = base
-
-    def points(self) -> dict[str, np.ndarray]:
-        """The parameter values of every grid point, each shaped like the grid."""
-        mesh = np.meshgrid(*self.grid.values(), indexing="ij")
-        return dict(zip(self.grid, mesh, strict=True))
-
-    def to_csv(self, path) -> None:
-        """One row per grid point (C order): the parameter values, the metrics (SI names), flags, status.
-
-        Parameter values are written to 15 significant digits, so a grid from ``np.linspace(0.2, 1, 5)``
-        reads 0.6, as typed, not 0.6000000000000001; metrics in full (``repr``). Written atomically
-        (a temporary file renamed into place): nothing half-written.
-        """
-        import csv
-
-        points = {k: v.ravel() for k, v in self.points().items()}
-        cols = {METRIC_KEYS[n]: getattr(self.metrics, n).ravel() for n in METRIC_KEYS}
-        flags = {n: getattr(self.metrics, n).ravel() for n in _FLAG_NAMES}
-        header = list(points) + list(cols) + list(flags) + ["status"]
-        with atomic_path(path, fsync=True) as tmp, open(tmp, "w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(header)
-            for i in range(self.status.size):
-                row = [repr(float(f"{float(points[k][i]):.15g}")) for k in points]
-                row += ["" if np.isnan(cols[k][i]) else repr(float(cols[k][i])) for k in cols]
-                row += [int(bool(flags[k][i])) for k in flags] + [int(self.status.ravel()[i])]
-                writer.writerow(row)
-
-    def plot(self, path=None, *, kind: str = "metrics", metrics=("impact_peak", "active_peak"), max_curves=7):
-        """A figure of the sweep, saved to ``path`` (PNG) if given; returns the figure.
-
-        ``kind="metrics"``: each metric (N, s or N/s) against the first grid axis, one line per value
-        of the second axis (others at their first value). ``kind="grf"``: a family of GRF curves
-        like Fig. 3, re-simulated for up to ``max_curves`` values along the first axis.
-        """
-        from ._plot import _pyplot, describe_model, plot_grf, wrap
-
-        plt = _pyplot()
-        names = list(self.grid)
-        first = names[0]
-        label = _axis_label(first)
-        model = describe_model(self.body, self.shoe) + ("" if "v0" in names else f", v0 = {self.v0:g} m/s")
-        if kind == "grf":
-            values = self.grid[first]
-            pick = np.unique(np.linspace(0, len(values) - 1, min(max_curves, len(values))).round().astype(int))
-            runs, labels = [], []
-            for i in pick:
-                index = (i,) + (0,) * (len(names) - 1)
-                point = {k: v[index] for k, v in self.points().items()}
-                body, shoe, v0 = _member_model(self.body, self.shoe, self.v0, point)
-                runs.append(simulate(body, shoe, v0=v0, t1=self.t1, area=self.area))
-                labels.append(f"{first} = {values[i]:.4g} {UNITS.get(first, '')}".rstrip())
-            fixed = ", ".join(f"{n} = {self.grid[n][0]:.4g} {UNITS.get(n, '')}".rstrip() for n in names[1:])
-            title = f"GRF while {first} varies" + (f" ({fixed})" if fixed else "") + f"\n{model}"
-            fig = plot_grf(runs, labels, title=title)
-        elif kind == "metrics":
-            metrics = [metrics] if isinstance(metrics, str) else list(metrics)
-            unknown = [m for m in metrics if m not in METRIC_KEYS]
-            if unknown:
-                raise ValueError(f"unknown metric {unknown[0]!r} (known: {', '.join(METRIC_KEYS)})")
-            fig, axes = plt.subplots(
-                1, len(metrics), figsize=(5.2 * len(metrics), 4), layout="constrained", squeeze=False
-            )
-            second = names[1] if len(names) > 1 else None
-            lines = range(min(len(self.grid[second]), max_curves)) if second else [None]
-            cmap = plt.get_cmap("viridis")
-            for ax, metric in zip(axes[0], metrics, strict=True):
-                data = getattr(self.metrics, metric)
-                for j, line in enumerate(lines):
-                    index = (slice(None),) + ((line,) if second else ()) + (0,) * max(len(names) - 2, 0)
-                    tag = f"{second} = {self.grid[second][line]:.4g} {UNITS.get(second, '')}" if second else None
-                    color = cmap(0.1 + 0.8 * j / max(len(lines) - 1, 1)) if second else "C0"
-                    ax.plot(self.grid[first], data[index], marker="o", ms=3, lw=1.5, color=color, label=tag)
-                key = METRIC_KEYS[metric]
-                unit = key.rsplit("_", 1)[-1] if not key.endswith("per_s") else "N/s"
-                ax.set_xlabel(label)
-                ax.set_ylabel(f"{metric.replace('_', ' ')} ({unit})")
-                absent = int(np.sum(np.isnan(data) & (self.status == 0)))  # a feature that does not exist
-                none = f" (none at {absent} of {data.size} points: not drawn)" if absent else ""
-                ax.set_title(metric.replace("_", " ") + none, fontsize=11)
-                ax.grid(alpha=0.3)
-                if second:
-                    ax.legend(fontsize=8, frameon=False)
-            failed = int((self.status != 0).sum())
-            if failed:
-                model += f"\n{failed} failed member{'s' if failed > 1 else ''} not shown (NaN)"
-            fig.suptitle(wrap(model, 40 + 60 * len(metrics)), fontsize=10)
-        else:
-            raise ValueError(f"plot kind must be 'metrics' or 'grf', got {kind!r}")
-        if path is not None:
-            with atomic_path(path, fsync=True) as tmp:
-                fig.savefig(tmp, dpi=130, format="png")
-        return fig
-
-
-def _axis_label(name: str) -> str:
-    if name == "r_lm":
-        return "r_lm = m1/m2 (m1 + m2 constant)"
-    if name == "r_um":
-        return "r_um = m3/m4 (m3 + m4 constant)"
-    unit = UNITS.get(name, "")
-    return f"{name} ({unit})" if unit else name
 
 
 # --------------------------------------------------------------------------------------------
 # Members: flat numpy arrays of every Body and Shoe field plus v0.
 
 
-def _member_model(body: Body, shoe: Shoe, v0, point: dict):
+def member_model(body: Body, shoe: Shoe, v0, point: dict):
     """Body, Shoe, v0 of one grid point (validated: for plotting)."""
-    values = {n: float(getattr(body, n)) for n in Body.FIELDS}
-    values.update({n: float(getattr(shoe, n)) for n in Shoe.FIELDS})
-    values["v0"] = float(v0)
+    values = to_columns(body, shoe, v0=v0)
     _apply(values, {k: np.asarray(v) for k, v in point.items()})
     return Body(**{n: values[n] for n in Body.FIELDS}), Shoe(**{n: values[n] for n in Shoe.FIELDS}), values["v0"]
 
@@ -357,15 +168,15 @@ def _member_model(body: Body, shoe: Shoe, v0, point: dict):
 def _apply(values: dict, grid_values: dict) -> None:
     """Set the grid's values into the member columns; mass ratios at constant segment totals (section 2)."""
     for name, val in grid_values.items():
-        if name not in ("r_lm", "r_um"):
+        if name not in RATIOS:
             values[name] = val
-    for ratio, (top, bottom) in (("r_lm", ("m1", "m2")), ("r_um", ("m3", "m4"))):
+    for ratio, (top, bottom) in RATIOS.items():
         if ratio in grid_values:
             r = np.asarray(grid_values[ratio], dtype=float)
-            total = values[top] + values[bottom]
             with np.errstate(invalid="ignore", divide="ignore"):
-                values[top] = np.where(r > 0, total * r / (1 + r), np.nan)  # r <= 0: invalid member
-                values[bottom] = np.where(r > 0, total / (1 + r), np.nan)
+                masses = split_mass(values[top] + values[bottom], r)
+            for name, mass in zip((top, bottom), masses, strict=True):
+                values[name] = np.where(r > 0, mass, np.nan)  # r <= 0: an invalid member
 
 
 def _leaf(value, n: int, name: str) -> np.ndarray:
@@ -385,173 +196,7 @@ def _batch_size(*trees) -> int:
 
 
 # --------------------------------------------------------------------------------------------
-# Persistence: a directory of per-chunk .npz files, each written atomically, plus a manifest that
-# fingerprints the whole batch, so a resumed run can only continue the same sweep.
-
-
-def _fingerprint(members: dict[str, np.ndarray], settings: dict, chunk_size: int) -> str:
-    h = hashlib.sha256()
-    h.update(json.dumps({**settings, "chunk_size": chunk_size, "format": _FORMAT}, sort_keys=True).encode())
-    for name in sorted(members):
-        h.update(name.encode())
-        h.update(np.ascontiguousarray(members[name], dtype=np.float64).tobytes())
-    return h.hexdigest()
-
-
-class _Store:
-    """``out/manifest.json`` + ``out/chunk_NNNNNN.npz``; only process 0 writes.
-
-    The writer holds an exclusive lock on ``out/.lock`` (``flock``, released by the kernel when the
-    process ends, even by SIGKILL) from the check of the manifest until the sweep ends, so two sweeps
-    never share a folder: the second is refused. Every chunk file carries the sweep's fingerprint and
-    is checked on load; a damaged or foreign chunk is computed again, with a warning.
-    """
-
-    def __init__(self, out, fingerprint: str, n: int, chunk_size: int, resume: bool):
-        self.dir = Path(out)
-        self.fingerprint = fingerprint
-        self.writer = jax.process_index() == 0
-        self._lock = None
-        if jax.process_count() == 1:
-            self._open(fingerprint, n, chunk_size, resume)
-            return
-        # Several processes: process 0 checks and creates the store, then tells the others.
-        from jax.experimental import multihost_utils
-
-        error = None
-        if self.writer:
-            try:
-                self._open(fingerprint, n, chunk_size, resume)
-            except ValueError as err:
-                error = err
-        _barrier("store")
-        failed = int(np.asarray(multihost_utils.broadcast_one_to_all(np.int32(error is not None))))
-        if error is not None:
-            raise error
-        if failed:
-            raise ValueError(f"{self.dir}: refused by process 0 (see its error)")
-
-    def _claim(self) -> None:
-        """Take the folder's lock, or refuse: another sweep is running on it."""
-        import fcntl
-        import os
-
-        fd = os.open(self.dir / ".lock", os.O_RDWR | os.O_CREAT, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            os.close(fd)
-            raise ValueError(
-                f"{self.dir} is in use by another running sweep; wait for it to finish or use a new directory"
-            ) from None
-        self._lock = fd
-
-    def close(self) -> None:
-        """Release the folder (the end of the sweep)."""
-        import os
-
-        if self._lock is not None:
-            os.close(self._lock)  # closing the descriptor releases the flock
-            self._lock = None
-
-    def _open(self, fingerprint: str, n: int, chunk_size: int, resume: bool) -> None:
-        manifest = self.dir / "manifest.json"
-        info = {"format": _FORMAT, "fingerprint": fingerprint, "members": n, "chunk_size": chunk_size}
-        if self.dir.exists() and not self.dir.is_dir():
-            raise ValueError(f"{self.dir} exists and is not a directory (out=, CLI --out)")
-        self.dir.mkdir(parents=True, exist_ok=True)  # like mkdir -p: out= names a directory
-        self._claim()
-        try:
-            if manifest.exists():
-                self._check(manifest, fingerprint, resume)
-            else:
-                with atomic_path(manifest, fsync=True) as tmp:
-                    tmp.write_text(json.dumps(info, indent=1))
-            self._remove_stale()
-        except BaseException:
-            self.close()
-            raise
-
-    def _check(self, manifest: Path, fingerprint: str, resume: bool) -> None:
-        try:
-            old = json.loads(manifest.read_text())
-        except (OSError, json.JSONDecodeError):
-            raise ValueError(f"{self.dir}: unreadable manifest.json") from None
-        if not resume:
-            raise ValueError(
-                f"{self.dir} already holds a sweep; resume it (resume=True, CLI --resume) or use a new directory"
-            )
-        if not isinstance(old, dict) or old.get("fingerprint") != fingerprint:
-            raise ValueError(
-                f"{self.dir} holds a different sweep (other values, settings or chunk size); use a new directory"
-            )
-
-    def _remove_stale(self) -> None:
-        """Temporary chunk files of a killed run (``.chunk_NNNNNN.npz.*``): nobody else writes here now."""
-        import contextlib
-
-        for tmp in self.dir.glob(".chunk_*.npz.*"):
-            with contextlib.suppress(FileNotFoundError):
-                tmp.unlink()
-
-    def path(self, k: int) -> Path:
-        return self.dir / f"chunk_{k:06d}.npz"
-
-    def load(self, k: int, start: int, stop: int):
-        """The columns of chunk k, or None if it is missing; a damaged or foreign chunk (another
-        sweep's fingerprint, other bounds) is None with a warning: it is computed again."""
-        path = self.path(k)
-        if not path.exists():
-            return None
-        try:
-            with np.load(path) as data:
-                if "fingerprint" not in data.files or str(data["fingerprint"]) != self.fingerprint:
-                    why = "it belongs to another sweep"
-                elif int(data["start"]) != start or int(data["stop"]) != stop:
-                    why = f"it holds members {int(data['start'])}-{int(data['stop'])}, not {start}-{stop}"
-                else:
-                    skip = ("start", "stop", "fingerprint")
-                    return {name: data[name] for name in data.files if name not in skip}
-        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
-            why = f"unreadable ({type(err).__name__})"  # a file cut short outside wobblejax
-        import warnings
-
-        warnings.warn(f"{path}: {why}; computing this chunk again", RuntimeWarning, stacklevel=2)
-        return None
-
-    def save(self, k: int, start: int, stop: int, columns: dict) -> None:
-        if not self.writer:
-            return
-        with atomic_path(self.path(k), fsync=True) as tmp, open(tmp, "wb") as fh:
-            np.savez(fh, start=start, stop=stop, fingerprint=np.str_(self.fingerprint), **columns)
-
-
-# --------------------------------------------------------------------------------------------
 # The driver.
-
-
-def _progress_bar(total: int, enabled, desc: str):
-    if enabled is False or total <= 1 or jax.process_index() != 0:
-        return None
-    if enabled is None and total < 4:
-        return None
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:  # the `progress` extra is optional: a plain line on stderr instead
-
-        class _Line:
-            def __init__(self):
-                self.done = 0
-
-            def update(self, k):
-                self.done += k
-                print(f"\r{desc}: {self.done}/{total} chunks", end="", file=sys.stderr, flush=True)
-
-            def close(self):
-                print(file=sys.stderr)
-
-        return _Line()
-    return tqdm(total=total, desc=desc, unit="chunk")
 
 
 def _run_members(members, settings, *, chunk_size, progress, out, resume, devices=None, desc="sweep"):
@@ -569,7 +214,7 @@ def _run_members(members, settings, *, chunk_size, progress, out, resume, device
     n_chunks = max(1, math.ceil(n / chunk_size))
     store = None
     if out is not None:
-        store = _Store(out, _fingerprint(members, settings, chunk_size), n, chunk_size, resume)
+        store = ChunkStore(out, fingerprint(members, dataclasses.asdict(settings), chunk_size), n, chunk_size, resume)
     elif resume:
         raise ValueError("resume=True needs out=, the directory to resume from (CLI: --resume needs --out)")
     columns: dict[str, list] = {}
@@ -590,7 +235,7 @@ def _run_members(members, settings, *, chunk_size, progress, out, resume, device
                 if jax.process_index() == 0:
                     stored = {k: part for k in range(n_chunks) if (part := load(k)) is not None}
                     mask[list(stored)] = 1
-                _barrier("resume")
+                barrier("resume")
                 mask = np.asarray(multihost_utils.broadcast_one_to_all(mask))
                 if jax.process_index() != 0:
                     stored = {int(k): load(int(k)) for k in np.flatnonzero(mask)}
@@ -604,7 +249,7 @@ def _run_members(members, settings, *, chunk_size, progress, out, resume, device
         if store is not None:
             store.close()
         raise
-    bar = _progress_bar(n_chunks, progress, desc)
+    bar = chunk_bar(n_chunks, progress, desc)
     try:
         for k, (start, stop) in enumerate(bounds):
             part = stored.pop(k, None)
@@ -633,25 +278,40 @@ def _run_members(members, settings, *, chunk_size, progress, out, resume, device
     return merged, dict(chunks_computed=computed, chunks_loaded=loaded)
 
 
-def _settings(t1, area, save_dt, rtol, atol, max_steps) -> dict:
-    from ._simulate import _save_count
+@dataclasses.dataclass(frozen=True)
+class BatchSettings:
+    """What every member of a batch shares: t1 (s), the area factor, save_dt (s; None: the solver's
+    steps), rtol, atol, the step limit, and the limit a member that reaches it is rerun at (0: none,
+    the user's own limit is final). ``checked`` builds it from the API's arguments and validates them."""
 
-    _save_count(t1, t1 if save_dt is None else save_dt)  # validates t1 and save_dt with simulate's messages
-    retry_max_steps = 0  # a max_steps given by the user is the limit
-    if max_steps is None:
-        max_steps = max(256, math.ceil(BATCH_STEPS_PER_SECOND * float(t1)))
-        retry_max_steps = max(DEFAULT_MAX_STEPS, 16 * max_steps)
-    if rtol is None:
-        rtol = BATCH_RTOL if save_dt is None else DEFAULT_RTOL
-    for name, value in (("area", area), ("rtol", rtol), ("atol", atol)):
-        v = float(value)
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-    if not isinstance(max_steps, int) or max_steps <= 0:
-        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
-    return dict(t1=float(t1), area=float(area), save_dt=None if save_dt is None else float(save_dt),
-                rtol=float(rtol), atol=float(atol),
-                max_steps=int(max_steps), retry_max_steps=retry_max_steps)  # fmt: skip
+    t1: float
+    area: float
+    save_dt: float | None
+    rtol: float
+    atol: float
+    max_steps: int
+    retry_max_steps: int
+
+    @classmethod
+    def checked(cls, t1, area, save_dt, rtol, atol, max_steps) -> BatchSettings:
+        from ._simulate import _save_count
+
+        _save_count(t1, t1 if save_dt is None else save_dt)  # validates t1 and save_dt with simulate's messages
+        retry_max_steps = 0  # a max_steps given by the user is the limit
+        if max_steps is None:
+            max_steps = max(256, math.ceil(BATCH_STEPS_PER_SECOND * float(t1)))
+            retry_max_steps = max(DEFAULT_MAX_STEPS, 16 * max_steps)
+        if rtol is None:
+            rtol = BATCH_RTOL if save_dt is None else DEFAULT_RTOL
+        for name, value in (("area", area), ("rtol", rtol), ("atol", atol)):
+            v = float(value)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        if not isinstance(max_steps, int) or max_steps <= 0:
+            raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+        return cls(t1=float(t1), area=float(area), save_dt=None if save_dt is None else float(save_dt),
+                   rtol=float(rtol), atol=float(atol), max_steps=int(max_steps),
+                   retry_max_steps=retry_max_steps)  # fmt: skip
 
 
 def simulate_batch(
@@ -704,7 +364,7 @@ def simulate_batch(
     members = {name: _leaf(getattr(bodies, name), n, name) for name in Body.FIELDS}
     members.update({name: _leaf(getattr(shoes, name), n, name) for name in Shoe.FIELDS})
     members["v0"] = _leaf(v0s, n, "v0s")
-    settings = _settings(t1, area, save_dt, rtol, atol, max_steps)
+    settings = BatchSettings.checked(t1, area, save_dt, rtol, atol, max_steps)
     columns, counts = _run_members(members, settings, chunk_size=chunk_size, progress=progress, out=out,
                                    resume=resume, devices=devices, desc="batch")  # fmt: skip
     return BatchResult(columns, (n,), **counts)
@@ -759,7 +419,7 @@ def sweep_axes(body, shoe, grids: dict, *, v0=0.6, t1=0.25, area=2.0, save_dt=BA
     unknown = [g for g in grids if g not in GRID_NAMES]
     if unknown:
         raise ValueError(f"unknown sweep parameter {unknown[0]!r} (known: {', '.join(GRID_NAMES)})")
-    for ratio, pair in (("r_lm", ("m1", "m2")), ("r_um", ("m3", "m4"))):
+    for ratio, pair in RATIOS.items():
         clash = [m for m in pair if m in grids]
         if ratio in grids and clash:
             raise ValueError(f"{ratio} sets {pair[0]} and {pair[1]}: do not sweep {clash[0]} with it")
@@ -774,12 +434,10 @@ def sweep_axes(body, shoe, grids: dict, *, v0=0.6, t1=0.25, area=2.0, save_dt=BA
     shape = tuple(len(a) for a in axes.values())
     n = int(np.prod(shape))
     mesh = np.meshgrid(*axes.values(), indexing="ij")
-    values = {f: np.full(n, float(getattr(body, f))) for f in Body.FIELDS}
-    values.update({f: np.full(n, float(getattr(shoe, f))) for f in Shoe.FIELDS})
-    values["v0"] = np.full(n, float(v0))
+    values = {k: np.full(n, x) for k, x in to_columns(body, shoe, v0=v0).items()}
     _apply(values, {name: m.ravel() for name, m in zip(axes, mesh, strict=True)})
     members = {k: np.asarray(v, dtype=np.float64) for k, v in values.items()}
-    settings = _settings(t1, area, save_dt, rtol, atol, max_steps)
+    settings = BatchSettings.checked(t1, area, save_dt, rtol, atol, max_steps)
     columns, counts = _run_members(members, settings, chunk_size=chunk_size, progress=progress, out=out,
                                    resume=resume, devices=devices)  # fmt: skip
     return SweepResult(columns, axes, (body, shoe, float(v0), float(t1), float(area)), **counts)

@@ -13,7 +13,6 @@ from .._names import FITTABLE
 from ._common import (
     UserError,
     add_model_arguments,
-    atomic_path,
     busy,
     finite_float,
     fit_status,
@@ -94,29 +93,6 @@ def _read_trace(args):
     return ts, force
 
 
-def plot_fit(fit, path, title: str) -> None:
-    from .._plot import _pyplot
-
-    plt = _pyplot()
-    fig, (ax, ax_r) = plt.subplots(2, 1, figsize=(7, 5.2), sharex=True, height_ratios=(3, 1), layout="constrained")
-    t_ms = fit.ts * 1e3
-    # the measured dots drawn over the fitted line, in another colour, so the fit never hides them
-    ax.plot(t_ms, fit.model_grf, "-", color="C3", lw=1.4, zorder=2, label=f"fitted model (RMSE {fit.rmse:.1f} N)")
-    ax.plot(t_ms, fit.grf, ".", ms=3, color="0.2", alpha=0.7, zorder=3, label="measured")
-    ax.set_ylabel("vertical GRF (N)")
-    ax.set_title(title, fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(frameon=False, fontsize=8)
-    ax_r.plot(t_ms, fit.model_grf - fit.grf, "-", color="C0", lw=1)
-    ax_r.axhline(0, color="k", lw=0.6)
-    ax_r.set_xlabel("time since touchdown (ms)")
-    ax_r.set_ylabel("model - data (N)")
-    ax_r.grid(alpha=0.3)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=130, format="png")
-    plt.close(fig)
-
-
 def _model_tolerances() -> dict:
     """The model's solver tolerances (``simulate``'s defaults, which the body fits use), for --json."""
     from .._simulate import DEFAULT_ATOL, DEFAULT_RTOL
@@ -139,7 +115,7 @@ def _parse_stances(text: str):
 def run_stances(args, free) -> int:
     from .._fit_stances import DEFAULT_FREE, fit_stances
     from .._forceplate import read_force_plate
-    from .._identify import UNITS
+    from .._names import FIT_UNITS as UNITS
     from .._params import Body
     from .._stances import stances
 
@@ -159,7 +135,10 @@ def run_stances(args, free) -> int:
                           starts=args.starts, progress=line.steps("start"))  # fmt: skip
     used = f"{len(fit.stances_used)} stance{'s' if len(fit.stances_used) != 1 else ''}"
     if args.plot:
-        plot_stance_fit(fit, args.plot, f"fit-body {args.file}: {used}")
+        from .._plot import save_figure
+        from .._plot.fits import plot_stance_fit
+
+        save_figure(plot_stance_fit(fit, f"fit-body {args.file}: {used}"), args.plot)
     if args.json:
         out = fit.to_dict()
         out["units"].update(r2="1", rmse_N="N", rmse_BW="body weights", wall_time_s="s",
@@ -199,24 +178,6 @@ def run_stances(args, free) -> int:
     return fit_status(fit.result, "fit-body")
 
 
-def plot_stance_fit(fit, path, title: str) -> None:
-    from .._plot import _pyplot
-
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.4), layout="constrained")
-    for k, (t, f, m) in enumerate(zip(fit.ts, fit.grf, fit.model)):
-        ax.plot(t * 1e3, m, "-", color="C3", lw=0.9, alpha=0.8, zorder=2, label="fitted model" if k == 0 else None)
-        ax.plot(t * 1e3, f, ".", ms=2.5, color="0.2", alpha=0.6, zorder=3, label="measured" if k == 0 else None)
-    ax.set_xlabel("time since threshold touchdown (ms)")
-    ax.set_ylabel("vertical GRF (N)")
-    ax.set_title(f"{title}\nR^2 {fit.r2:.3f}, RMSE {fit.rmse_N:.0f} N ({fit.rmse_BW:.3f} BW)", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(frameon=False, fontsize=8)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=130, format="png")
-    plt.close(fig)
-
-
 def run(args) -> int:
     free = tuple(n.strip() for n in (args.free or "").split(",") if n.strip())
     if args.free is not None and not free:
@@ -240,14 +201,18 @@ def run(args) -> int:
         raise UserError(f"--threshold must be >= 0 N, got {args.threshold:g}")
     body, shoe = model_from_args(args)
     ts, force = _read(args)
-    from .._identify import UNITS, fit_body
+    from .._identify import fit_body
+    from .._names import FIT_UNITS as UNITS
 
     with busy(args, "fitting (a first run also compiles)") as line:
         fit = fit_body(ts, force, shoe, free=free, body=body, v0=args.v0, fit_v0=args.fit_v0, starts=args.starts,
                        progress=line.steps("start"))  # fmt: skip
     if args.plot:
         shown = ", ".join(f"{n} = {fit.values[n]:.4g} {UNITS[n]}".rstrip() for n in fit.names)
-        plot_fit(fit, args.plot, f"fit-body {args.file} ({args.shoe} shoe)\n{shown}")
+        from .._plot import save_figure
+        from .._plot.fits import plot_fit
+
+        save_figure(plot_fit(fit, f"fit-body {args.file} ({args.shoe} shoe)\n{shown}"), args.plot)
     if args.json:
         out = fit.to_dict()
         fixed_units = {n: UNITS[n] for n in fit.result.fixed}

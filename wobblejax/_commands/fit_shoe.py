@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import sys
 
+from .._names import SHOE_FIELDS as FIELDS
+from .._names import SHOE_UNITS as UNITS
 from ._common import (
     UserError,
-    atomic_path,
     busy,
     finite_float,
     fit_status,
@@ -22,8 +23,6 @@ from ._common import (
 NAME = "fit-shoe"
 HELP = "fit the shoe parameters a-e to pendulum force-deformation curves (CSV); exit 1 if not converged"
 
-FIELDS = ("a", "b", "c", "d", "e")
-UNITS = {"a": "N/m^b", "b": "", "c": "N s^e/m^(d+e)", "d": "", "e": ""}
 
 
 def add_arguments(parser) -> None:
@@ -89,12 +88,12 @@ def run(args) -> int:
         )  # fmt: skip
     out = result.to_dict()
     if args.plot:
-        from .._plot_pendulum import plot_shoe_fit
+        from .._plot import save_figure
+        from .._plot.pendulum import plot_shoe_fit
 
         curves_shown = f"{len(curves)} pendulum curve{'s' if len(curves) > 1 else ''}"
         fig = plot_shoe_fit(result, title=f"Shoe fit to {curves_shown}, M = {args.mass:g} kg")
-        with atomic_path(args.plot) as tmp:
-            fig.savefig(tmp, dpi=130, format="png")
+        save_figure(fig, args.plot)
     if args.json:
         import inspect
 

@@ -105,7 +105,8 @@ def run(args) -> int:
                 row.append(f"{curve.force[i]:.6f}")
                 writer.writerow(row)
     if args.plot:
-        from .._plot_pendulum import plot_pendulum
+        from .._plot import save_figure
+        from .._plot.pendulum import plot_pendulum
 
         fig = plot_pendulum(
             [result],
@@ -113,8 +114,7 @@ def run(args) -> int:
             title="Simulated pendulum impact",
             noisy_forces=[curve.force] if args.noise else None,
         )
-        with atomic_path(args.plot) as tmp:
-            fig.savefig(tmp, dpi=130, format="png")
+        save_figure(fig, args.plot)
     if args.json:
         from .._pendulum import DEFAULT_ATOL, DEFAULT_RTOL
 

@@ -6,7 +6,7 @@ import math
 
 from .._names import METRIC_KEYS, PARAMETER_UNITS, PARAMETERS
 from .._names import SENSITIVITY_METRICS as DEFAULT_METRICS
-from ._common import UserError, add_model_arguments, atomic_path, busy, model_from_args, print_json, solve_inputs
+from ._common import UserError, add_model_arguments, busy, model_from_args, print_json, solve_inputs
 
 NAME = "sensitivity"
 HELP = "derivatives and elasticities of impact/active peaks etc. w.r.t. every body, shoe parameter and v0"
@@ -44,16 +44,17 @@ def _metric_names(text: str) -> tuple[str, ...]:
 def run(args) -> int:
     names = _metric_names(args.metrics)
     body, shoe = model_from_args(args)
-    from .._sensitivity import plot_tornado, sensitivity
+    from .._sensitivity import sensitivity
 
     with busy(args, "derivatives along one solve (a first run also compiles)"):
         table = sensitivity(body, shoe, v0=args.v0, metrics=names, t1=args.t1)
     if args.plot:
-        from .._plot import describe_model
+        from .._plot import save_figure
+        from .._plot.grf import describe_model
+        from .._plot.sensitivity import plot_tornado
 
         fig = plot_tornado(table, title=f"Elasticities at v0 = {args.v0:g} m/s: {describe_model(body, shoe)}")
-        with atomic_path(args.plot) as tmp:
-            fig.savefig(tmp, dpi=130, format="png")
+        save_figure(fig, args.plot)
     if args.json:
         out = table.to_json()
         out["inputs"] = solve_inputs(body, shoe, args)

@@ -43,12 +43,12 @@ def run(args) -> int:
     if args.csv:
         write_trace(result, args.csv)
     if args.plot:
-        from .._plot import describe_model, plot_grf
+        from .._plot import save_figure
+        from .._plot.grf import describe_model, plot_grf
 
         title = f"Simulated vertical GRF\n{describe_model(body, shoe)}"
         fig = plot_grf([result], [f"model, v0 = {args.v0:g} m/s"], title=title)
-        with atomic_path(args.plot) as tmp:
-            fig.savefig(tmp, dpi=130, format="png")
+        save_figure(fig, args.plot)
     if args.json:
         from .._names import METRIC_UNITS
 

@@ -38,41 +38,16 @@ def write_csv(result, path) -> None:
             writer.writerow([s.index + 1] + [f"{d[k]:.6g}" for k in keys])
 
 
-def plot_stances(result, path, title: str) -> None:
-    from .._plot import _pyplot
-
-    plt = _pyplot()
-    fig, (ax, ax_n) = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
-    for s in result:
-        ax.plot(s.t * 1e3, s.force, color="0.75", lw=0.6)
-        ax_n.plot(100 * s.t / s.contact_time, s.force, color="0.75", lw=0.6)
-    t, mean, sd, _ = result.ensemble_curves()
-    ax.fill_between(t * 1e3, mean - sd, mean + sd, color="C3", alpha=0.4, lw=0, zorder=3)
-    ax.plot(t * 1e3, mean, color="C3", lw=1.6, zorder=4, label=f"mean +- SD of {len(result)} stances")
-    imp_t, imp_f = result.metric("impact_time_s"), result.metric("impact_peak_N")
-    ax.plot(imp_t * 1e3, imp_f, ".", color="C0", ms=3, label="impact peaks")
-    frac, nmean, nsd, _ = result.normalised_curves()
-    ax_n.fill_between(100 * frac, nmean - nsd, nmean + nsd, color="C3", alpha=0.4, lw=0, zorder=3)
-    ax_n.plot(100 * frac, nmean, color="C3", lw=1.6, zorder=4)
-    ax.set_xlabel("time since touchdown (ms)")
-    ax_n.set_xlabel("stance (%)")
-    for a in (ax, ax_n):
-        a.set_ylabel("vertical GRF (N)")
-        a.grid(alpha=0.3)
-        a.set_ylim(bottom=0)
-    ax.legend(frameon=False, fontsize=8)
-    fig.suptitle(title, fontsize=10)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=130, format="png")
-    plt.close(fig)
-
-
 def run(args) -> int:
     result = read_stances(args)
     if args.csv:
         write_csv(result, args.csv)
     if args.plot:
-        plot_stances(result, args.plot, f"{args.file}: {len(result)} stances (threshold {result.threshold:g} N)")
+        from .._plot import save_figure
+        from .._plot.stances import plot_stances
+
+        save_figure(plot_stances(result, f"{args.file}: {len(result)} stances (threshold {result.threshold:g} N)"),
+                    args.plot)  # fmt: skip
     if args.json:
         from .._names import METRIC_UNITS
 

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ._plot import _pyplot
+from . import pyplot
 
 
 def plot_pendulum(runs, labels: Sequence[str], *, title: str = "", noisy_forces=None):
@@ -14,7 +14,7 @@ def plot_pendulum(runs, labels: Sequence[str], *, title: str = "", noisy_forces=
 
     ``noisy_forces``: optional per-run force arrays (in-contact samples) drawn as dots.
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, (ax_x, ax_t) = plt.subplots(1, 2, figsize=(10, 4.2), layout="constrained")
     cmap = plt.get_cmap("viridis")
     for k, (run, label) in enumerate(zip(runs, labels, strict=True)):
@@ -45,7 +45,7 @@ def plot_pendulum(runs, labels: Sequence[str], *, title: str = "", noisy_forces=
 def plot_shoe_fit(shoe_fit, *, title: str = ""):
     """Measured curves (dots) against the fitted pendulum (lines), force against deformation and
     against time, with the force residuals below. Returns the figure."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(
         2, 2, figsize=(10, 6), layout="constrained", sharex="col", gridspec_kw={"height_ratios": [3, 1]}
     )

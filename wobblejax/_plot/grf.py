@@ -6,21 +6,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ._metrics import Metrics, metrics
-from ._simulate import Run
+from .._metrics import Metrics, metrics
+from .._simulate import Run
+from . import pyplot
 
 #: Legend labels of the peak markers (▼, ● in ``plot_grf``): the key sits in the legend, not over a curve.
 IMPACT_KEY, ACTIVE_KEY = "impact peak", "active peak"
-
-
-def _pyplot():
-    import matplotlib
-
-    if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
-        matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def plot_grf(
@@ -41,7 +32,7 @@ def plot_grf(
     Returns the figure."""
     from matplotlib.lines import Line2D
 
-    plt = _pyplot()
+    plt = pyplot()
     fig = ax.figure if ax is not None else plt.subplots(figsize=(7, 4.2), layout="constrained")[1].figure
     ax = ax or fig.axes[0]
     cmap = plt.get_cmap("viridis")
@@ -99,7 +90,7 @@ def plot_grf_displacement(run: Run, *, mass_index: int = 2, title: str = "", ax=
     """GRF (N) against the downward displacement (mm) of one mass (default m3, Fig. 2b), over the
     loading phase (touchdown to the active peak, :func:`loading_end`), peaks marked as in
     :func:`plot_grf`."""
-    plt = _pyplot()
+    plt = pyplot()
     fig = ax.figure if ax is not None else plt.subplots(figsize=(6.4, 4.4), layout="constrained")[1].figure
     ax = ax or fig.axes[0]
     m = metrics(run)
@@ -127,8 +118,8 @@ def plot_grf_displacement(run: Run, *, mass_index: int = 2, title: str = "", ax=
 def describe_model(body, shoe) -> str:
     """``Table 1 body, hard shoe (Table 2)``, naming every field that differs from the tables, for a
     figure's title (e.g. ``Table 1 body with k1 = 7000 N/m, soft shoe (Table 2) with b = 1.4``)."""
-    from ._names import BODY_UNITS, SHOE_UNITS
-    from ._params import Body, Shoe
+    from .._names import BODY_UNITS, SHOE_UNITS
+    from .._params import Body, Shoe
 
     def changed(obj, ref, units):
         out = [f"{n} = {float(getattr(obj, n)):.4g} {units[n]}".rstrip() for n in units

@@ -1,0 +1,153 @@
+"""The on-disk store of a batch: a directory of per-chunk .npz files, each written atomically, plus a
+manifest that fingerprints the whole batch, so that a resumed run can only continue the same sweep."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import zipfile
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from ._atomic import atomic_path
+from ._processes import barrier
+
+#: The store's format, in every manifest and fingerprint.
+FORMAT = "wobblejax-sweep-1"
+
+def fingerprint(members: dict[str, np.ndarray], settings: dict, chunk_size: int) -> str:
+    h = hashlib.sha256()
+    h.update(json.dumps({**settings, "chunk_size": chunk_size, "format": FORMAT}, sort_keys=True).encode())
+    for name in sorted(members):
+        h.update(name.encode())
+        h.update(np.ascontiguousarray(members[name], dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+class ChunkStore:
+    """``out/manifest.json`` + ``out/chunk_NNNNNN.npz``; only process 0 writes.
+
+    The writer holds an exclusive lock on ``out/.lock`` (``flock``, released by the kernel when the
+    process ends, even by SIGKILL) from the check of the manifest until the sweep ends, so two sweeps
+    never share a folder: the second is refused. Every chunk file carries the sweep's fingerprint and
+    is checked on load; a damaged or foreign chunk is computed again, with a warning.
+    """
+
+    def __init__(self, out, fingerprint: str, n: int, chunk_size: int, resume: bool):
+        self.dir = Path(out)
+        self.fingerprint = fingerprint
+        self.writer = jax.process_index() == 0
+        self._lock = None
+        if jax.process_count() == 1:
+            self._open(fingerprint, n, chunk_size, resume)
+            return
+        # Several processes: process 0 checks and creates the store, then tells the others.
+        from jax.experimental import multihost_utils
+
+        error = None
+        if self.writer:
+            try:
+                self._open(fingerprint, n, chunk_size, resume)
+            except ValueError as err:
+                error = err
+        barrier("store")
+        failed = int(np.asarray(multihost_utils.broadcast_one_to_all(np.int32(error is not None))))
+        if error is not None:
+            raise error
+        if failed:
+            raise ValueError(f"{self.dir}: refused by process 0 (see its error)")
+
+    def _claim(self) -> None:
+        """Take the folder's lock, or refuse: another sweep is running on it."""
+        import fcntl
+
+        fd = os.open(self.dir / ".lock", os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise ValueError(
+                f"{self.dir} is in use by another running sweep; wait for it to finish or use a new directory"
+            ) from None
+        self._lock = fd
+
+    def close(self) -> None:
+        """Release the folder (the end of the sweep)."""
+
+        if self._lock is not None:
+            os.close(self._lock)  # closing the descriptor releases the flock
+            self._lock = None
+
+    def _open(self, fingerprint: str, n: int, chunk_size: int, resume: bool) -> None:
+        manifest = self.dir / "manifest.json"
+        info = {"format": FORMAT, "fingerprint": fingerprint, "members": n, "chunk_size": chunk_size}
+        if self.dir.exists() and not self.dir.is_dir():
+            raise ValueError(f"{self.dir} exists and is not a directory (out=, CLI --out)")
+        self.dir.mkdir(parents=True, exist_ok=True)  # like mkdir -p: out= names a directory
+        self._claim()
+        try:
+            if manifest.exists():
+                self._check(manifest, fingerprint, resume)
+            else:
+                with atomic_path(manifest, fsync=True) as tmp:
+                    tmp.write_text(json.dumps(info, indent=1))
+            self._remove_stale()
+        except BaseException:
+            self.close()
+            raise
+
+    def _check(self, manifest: Path, fingerprint: str, resume: bool) -> None:
+        try:
+            old = json.loads(manifest.read_text())
+        except (OSError, json.JSONDecodeError):
+            raise ValueError(f"{self.dir}: unreadable manifest.json") from None
+        if not resume:
+            raise ValueError(
+                f"{self.dir} already holds a sweep; resume it (resume=True, CLI --resume) or use a new directory"
+            )
+        if not isinstance(old, dict) or old.get("fingerprint") != fingerprint:
+            raise ValueError(
+                f"{self.dir} holds a different sweep (other values, settings or chunk size); use a new directory"
+            )
+
+    def _remove_stale(self) -> None:
+        """Temporary chunk files of a killed run (``.chunk_NNNNNN.npz.*``): nobody else writes here now."""
+        import contextlib
+
+        for tmp in self.dir.glob(".chunk_*.npz.*"):
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
+
+    def path(self, k: int) -> Path:
+        return self.dir / f"chunk_{k:06d}.npz"
+
+    def load(self, k: int, start: int, stop: int):
+        """The columns of chunk k, or None if it is missing; a damaged or foreign chunk (another
+        sweep's fingerprint, other bounds) is None with a warning: it is computed again."""
+        path = self.path(k)
+        if not path.exists():
+            return None
+        try:
+            with np.load(path) as data:
+                if "fingerprint" not in data.files or str(data["fingerprint"]) != self.fingerprint:
+                    why = "it belongs to another sweep"
+                elif int(data["start"]) != start or int(data["stop"]) != stop:
+                    why = f"it holds members {int(data['start'])}-{int(data['stop'])}, not {start}-{stop}"
+                else:
+                    skip = ("start", "stop", "fingerprint")
+                    return {name: data[name] for name in data.files if name not in skip}
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
+            why = f"unreadable ({type(err).__name__})"  # a file cut short outside wobblejax
+        import warnings
+
+        warnings.warn(f"{path}: {why}; computing this chunk again", RuntimeWarning, stacklevel=2)
+        return None
+
+    def save(self, k: int, start: int, stop: int, columns: dict) -> None:
+        if not self.writer:
+            return
+        with atomic_path(self.path(k), fsync=True) as tmp, open(tmp, "wb") as fh:
+            np.savez(fh, start=start, stop=stop, fingerprint=np.str_(self.fingerprint), **columns)
