@@ -166,7 +166,7 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
         end = start + (t_next - t) * factor
         end = jnp.where(end > t1_floor, jnp.where(keep, t1, start + 0.5 * (t1 - start)), end)
 
-        # The GRF features (``_metrics_one``'s definitions) on the accepted step (t, y0) -> (t_next, y1).
+        # The GRF features (``run_metrics``'s definitions) on the accepted step (t, y0) -> (t_next, y1).
         f0, df0 = c["f"], c["df"]
         f1, df1 = _force_and_rate(y1, k1, shoe, area)
         imp_before, min_before = c["imp"], c["minimum"]
@@ -281,7 +281,7 @@ def _redo(pending, search, inputs, outputs, share: int):
 
 def _max_loading_rate(record, impact_peak, impact_end, body, shoe, area, rows: int):
     """The largest dF/dt over the 20-80% band of the impact peak on the record of the rise
-    (``_metrics_one``'s band edges, interior maximum and polish, at the recorded samples)."""
+    (``run_metrics``'s band edges, interior maximum and polish, at the recorded samples)."""
     ts, f, df, states = record[:, 0], record[:, 1], record[:, 2], record[:, 3:]
     run = _run(ts, states, body, shoe, area, grf=f)
     curvature = _flow_derivatives(run)[2]

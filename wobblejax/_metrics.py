@@ -254,7 +254,7 @@ def _polish_found(model: Run, pairs):
 def _polish_maxima_in(run: Run, t0, h, y0, t, f, bracketed):
     """``_polish_maxima`` of maxima given by their intervals (stacked): start t0 (s), length h (s),
     state y0 (k, 8) at t0, and the interpolant's (time, value, bracketed); the intervals may come
-    from different grids of one model (``_metrics_one``: the 0.1 ms grid and the fine window, in one
+    from different grids of one model (``run_metrics``: the 0.1 ms grid and the fine window, in one
     vmapped call: one traced copy of the search). Returns (times, values)."""
     still = jax.lax.stop_gradient(run)
     rate_s = _flow_derivatives(still)[1]
@@ -331,7 +331,7 @@ def _first(mask):
     return jnp.argmax(mask), jnp.any(mask)
 
 
-def _metrics_one(run: Run, polish: bool = False) -> Metrics:
+def run_metrics(run: Run, polish: bool = False) -> Metrics:
     """Metrics of one run. The maxima are finished on the solution (``_polish_maxima``); ``polish``
     (static) also finishes the loading band's edges and its interior maximum (``_polish``), for
     samples far apart (the batch path saves at the solver's steps); on a save grid (0.1 ms in
@@ -464,7 +464,7 @@ def _interval(ts, i):
 def _take_off_in(run: Run, t0, h, y0):
     """The time (s) F returns to zero inside the interval [t0, t0 + h] that starts at state y0 (8,),
     in ``run``'s model (``_take_off``'s search; vmapped over intervals of several grids in
-    ``_metrics_one``)."""
+    ``run_metrics``)."""
     still = jax.lax.stop_gradient(run)
     t0_s, y0_s = jax.lax.stop_gradient((t0, y0))
     force_s = _flow_derivatives(still)[0]
@@ -496,7 +496,7 @@ def _take_off_in(run: Run, t0, h, y0):
 def _fine_samples(run: Run) -> dict:
     """What the fine window's samples (``run.fine_ts``: ``simulate`` saves the first 2 ms of contact
     there, ``FINE_DT`` apart) show before anything is polished: the impact peak on their
-    interpolant and the first landing after it. ``_metrics_one`` polishes these with the grid's
+    interpolant and the first landing after it. ``run_metrics`` polishes these with the grid's
     (one vmapped call each); ``_fine_window`` takes what lies inside the window."""
     ts, states = run.fine_ts, run.fine_states
     n = ts.shape[0]
@@ -572,7 +572,7 @@ def _band_rate(run: Run, f, df, at, impact_peak, rising):
 
 @jax.jit
 def _metrics_jit(run: Run) -> Metrics:
-    fn = _metrics_one
+    fn = run_metrics
     for _ in range(run.grf.ndim - 1):
         fn = jax.vmap(fn)
     return fn(run)

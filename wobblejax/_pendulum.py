@@ -54,7 +54,7 @@ from ._contact import contact_force, unclipped_contact_force
 from ._names import PENDULUM_MASS, PENDULUM_SAVE_DT, PENDULUM_V0
 from ._names import STATUS as STATUS  # the per-run codes of every solve, as simulate's
 from ._params import Shoe
-from ._simulate import _save_count, raise_on_failure
+from ._simulate import raise_on_failure, save_count
 from ._solver import Tsit5
 
 #: Default striking mass (kg) and impact velocity (m/s): ASTM F1614 (8.5 kg dropped 50 mm).
@@ -344,7 +344,7 @@ def pendulum(
             # compiled solve (the samples after the mass has left cost nothing: free flight).
             n_window = max(64, 1 << math.ceil(math.log2(default_window(shoe, m, u, ar) / save_dt + 1)))
             t1 = save_dt * (n_window - 1)
-        ts = jnp.linspace(0.0, float(t1), _save_count(t1, save_dt))
+        ts = jnp.linspace(0.0, float(t1), save_count(t1, save_dt))
     else:
         ts = jnp.asarray(ts, jnp.float64)
         if ts.ndim != 1 or ts.shape[0] < 2:

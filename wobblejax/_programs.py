@@ -234,7 +234,7 @@ def simulate_with_metrics(body, shoe, *, v0: float, t1: float, area: float = 2.0
     def build():
         import dataclasses
 
-        from ._metrics import _metrics_one
+        from ._metrics import run_metrics
         from ._params import Body, Shoe
         from ._simulate import simulate
 
@@ -242,7 +242,7 @@ def simulate_with_metrics(body, shoe, *, v0: float, t1: float, area: float = 2.0
             body = Body(**dict(zip(BODY_FIELDS, body_values, strict=True)))
             shoe = Shoe(**dict(zip(SHOE_FIELDS, shoe_values, strict=True)))
             run = simulate(body, shoe, v0=v0, area=area, rtol=rtol, atol=atol, throw=False, **settings)
-            found = _metrics_one(run)
+            found = run_metrics(run)
             return dict(
                 ts=run.ts, states=run.states, grf=run.grf, status=run.status, num_steps=run.num_steps,
                 fine_ts=run.fine_ts, fine_states=run.fine_states,

@@ -39,7 +39,7 @@ from ._simulate import (
     DEFAULT_MAX_STEPS,
     DEFAULT_RTOL,
     DEFAULT_SAVE_DT,
-    _check_scalar,
+    check_scalar,
     raise_on_failure,
     simulate,
 )
@@ -128,9 +128,9 @@ def _solve_messages(max_steps: int) -> dict[int, str]:
 
 
 def _arrays(v0, area, rtol, atol):
-    _check_scalar("v0", v0, "m/s", nonnegative=True)  # simulate's checks (skipped for traced values)
+    check_scalar("v0", v0, "m/s", nonnegative=True)  # simulate's checks (skipped for traced values)
     for name, value in (("area", area), ("rtol", rtol), ("atol", atol)):
-        _check_scalar(name, value, "", positive=True)
+        check_scalar(name, value, "", positive=True)
     f64 = jnp.float64
     return tuple(jnp.asarray(x, f64) for x in (v0, area, rtol, atol))  # arrays: a new value does not recompile
 

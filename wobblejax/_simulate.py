@@ -95,7 +95,7 @@ class Run(eqx.Module):
         return self.status == 0
 
 
-def _save_count(t1, save_dt) -> int:
+def save_count(t1, save_dt) -> int:
     try:
         t1, save_dt = float(t1), float(save_dt)
     except TypeError:
@@ -110,7 +110,7 @@ def _save_count(t1, save_dt) -> int:
     return int(round(t1 / save_dt)) + 1
 
 
-def _check_scalar(name, value, unit, *, positive=False, nonnegative=False):
+def check_scalar(name, value, unit, *, positive=False, nonnegative=False):
     if isinstance(value, jax.core.Tracer):
         return
     arr = np.asarray(value, dtype=float).ravel()
@@ -242,14 +242,14 @@ def simulate(
     Returns:
         A :class:`Run` with ``ts`` (s), ``states`` and ``grf`` (N).
     """
-    n_save = _save_count(t1, save_dt)
+    n_save = save_count(t1, save_dt)
     if not isinstance(max_steps, int) or max_steps <= 0:
         raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
-    _check_scalar("area", area, "", positive=True)
-    _check_scalar("rtol", rtol, "", positive=True)
-    _check_scalar("atol", atol, "", positive=True)
+    check_scalar("area", area, "", positive=True)
+    check_scalar("rtol", rtol, "", positive=True)
+    check_scalar("atol", atol, "", positive=True)
     if y0 is None:
-        _check_scalar("v0", v0, "m/s", nonnegative=True)  # touchdown: moving down (or at rest)
+        check_scalar("v0", v0, "m/s", nonnegative=True)  # touchdown: moving down (or at rest)
         # Under jit/vmap (a traced v0) the check above cannot see it: v0 < 0 makes the state NaN,
         # which the solve reports as invalid input (status 1, or the error with throw=True).
         y0 = jnp.where(jnp.asarray(v0) >= 0, touchdown_state(v0), jnp.nan)
@@ -257,7 +257,7 @@ def simulate(
         y0 = jnp.asarray(y0, dtype=jnp.float64)
         if y0.shape[-1:] != (8,):
             raise ValueError(f"y0 must have shape (8,), got {y0.shape}")
-        _check_scalar("y0", y0, "")
+        check_scalar("y0", y0, "")
     dtype = jnp.float64
     from ._programs import solve  # _solve as a stored program where the inputs are concrete
 

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._batch import MAX_RECORD_ROWS, RECORD_ROWS
-from ._metrics import IMPACT_WINDOW, METRIC_KEYS, _metrics_one
+from ._metrics import IMPACT_WINDOW, METRIC_KEYS, run_metrics
 from ._model import touchdown_state
 from ._names import GRID_NAMES, RATIOS
 from ._params import Body, Shoe, split_mass, to_columns, unchecked
@@ -70,11 +70,11 @@ FINE_UNTIL = IMPACT_WINDOW
 
 def save_times(t1: float, save_dt: float) -> np.ndarray:
     """Save times of the batch path's grid mode (s): FINE_DT apart until FINE_UNTIL, then save_dt apart."""
-    from ._simulate import _save_count
+    from ._simulate import save_count
 
-    _save_count(t1, save_dt)  # validates
+    save_count(t1, save_dt)  # validates
     if save_dt <= FINE_DT or t1 <= FINE_UNTIL + save_dt:
-        return np.linspace(0.0, t1, _save_count(t1, min(save_dt, FINE_DT)))
+        return np.linspace(0.0, t1, save_count(t1, min(save_dt, FINE_DT)))
     fine = np.linspace(0.0, FINE_UNTIL, int(round(FINE_UNTIL / FINE_DT)) + 1)[:-1]
     coarse = np.linspace(FINE_UNTIL, t1, int(math.ceil((t1 - FINE_UNTIL) / save_dt - 1e-9)) + 1)
     return np.concatenate([fine, coarse])
@@ -96,7 +96,7 @@ def _chunk(members, area, rtol, atol, *, t1: float, save_dt: float, max_steps: i
             max_steps=max_steps, adjoint=diffrax.RecursiveCheckpointAdjoint(), ts=ts,
             save_steps=ts is None, n_fine=0 if ts is None else fine_count(t1),
         )  # fmt: skip
-        return _metrics_one(run, polish=ts is None), run.status, run.num_steps
+        return run_metrics(run, polish=ts is None), run.status, run.num_steps
 
     return jax.vmap(one)(members)
 
@@ -294,9 +294,9 @@ class BatchSettings:
 
     @classmethod
     def checked(cls, t1, area, save_dt, rtol, atol, max_steps) -> BatchSettings:
-        from ._simulate import _save_count
+        from ._simulate import save_count
 
-        _save_count(t1, t1 if save_dt is None else save_dt)  # validates t1 and save_dt with simulate's messages
+        save_count(t1, t1 if save_dt is None else save_dt)  # validates t1 and save_dt with simulate's messages
         retry_max_steps = 0  # a max_steps given by the user is the limit
         if max_steps is None:
             max_steps = max(256, math.ceil(BATCH_STEPS_PER_SECOND * float(t1)))

@@ -100,7 +100,7 @@ def _model_tolerances() -> dict:
     return {"rtol": DEFAULT_RTOL, "atol": DEFAULT_ATOL}
 
 
-def _parse_stances(text: str):
+def parse_stances(text: str):
     text = text.strip()
     if text == "all":
         return "all"
@@ -121,7 +121,7 @@ def run_stances(args, free) -> int:
 
     if args.mass is not None and not args.mass > 0:
         raise UserError(f"--mass must be > 0 kg, got {args.mass:g}")
-    which = _parse_stances(args.stances or "all")
+    which = parse_stances(args.stances or "all")
     trace = read_force_plate(args.file, rate=args.rate, vertical=args.vertical, unit=args.unit, body_mass=args.mass,
                              plate=args.plate)  # fmt: skip
     found = stances(trace, threshold=20.0 if args.threshold is None else args.threshold, mass=args.mass)

@@ -26,7 +26,7 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from .._identify_report import identify
-    from .fit_body import _parse_stances
+    from .fit_body import parse_stances
 
     if args.mass is not None and not args.mass > 0:
         raise UserError(f"--mass must be > 0 kg, got {args.mass:g}")
@@ -38,7 +38,7 @@ def run(args) -> int:
         print(f"[{time.perf_counter() - start:5.1f} s] {message}", file=sys.stderr, flush=True)
 
     out, fit = identify(args.file, args.out, rate=args.rate, vertical=args.vertical, unit=args.unit, mass=args.mass,
-                        threshold=args.threshold, which=_parse_stances(args.stances), screen=max(args.screen, 0),
+                        threshold=args.threshold, which=parse_stances(args.stances), screen=max(args.screen, 0),
                         progress=progress)  # fmt: skip
     print(f"wrote {out}/report.md: R^2 {fit.r2:.3f} over {len(fit.stances_used)} stances, RMSE {fit.rmse_BW:.3f} BW")
     return 0
