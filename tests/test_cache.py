@@ -50,6 +50,38 @@ def test_second_process_loads_the_solve_from_the_cache(tmp_path):
     assert not [name for name in second["miss"] if "solve" in name], second
 
 
+_EQUINOX_FIRST = r"""
+import json, sys, warnings
+import equinox  # before wobblejax: its runtime checks stay host callbacks (EQX_ON_ERROR unset)
+import wobblejax as wj
+from wobblejax import _programs
+from wobblejax._config import enable_compilation_cache
+enable_compilation_cache(sys.argv[1])
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    peaks = [float(wj.metrics(wj.simulate(wj.Body(), shoe, t1=0.05)).impact_peak)
+             for shoe in (wj.Shoe.hard(), wj.Shoe.soft())]
+print(json.dumps({"peaks": peaks, "unstored": _programs.EVENTS["unstored"],
+                  "warnings": [str(w.message) for w in caught if "host callbacks" in str(w.message)]}))
+"""
+
+
+@pytest.mark.slow
+def test_equinox_imported_first_still_simulates_with_one_warning(tmp_path):
+    """A user who imports equinox (or diffrax, optimistix) before wobblejax gets programs with host
+    callbacks, which ``jax.export`` cannot store: they run under a plain jit, with one warning that
+    says why and how to keep the compile, and give the numbers of a normal process."""
+    import reference as ref
+
+    done = subprocess.run([sys.executable, "-c", _EQUINOX_FIRST, str(tmp_path)], capture_output=True, text=True,
+                          timeout=600, env={k: v for k, v in os.environ.items() if k != "EQX_ON_ERROR"})  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    assert "solve" in out["unstored"] and len(out["warnings"]) == 1 and "import wobblejax first" in out["warnings"][0]
+    want = [ref.metrics(ref.TABLE1, shoe, 0.6, t1=0.05)["impact_peak"] for shoe in (ref.HARD, ref.SOFT)]
+    np.testing.assert_allclose(out["peaks"], want, rtol=1e-5)
+
+
 # The command line's simulate in a fresh process: what _programs and JAX's compiler did, and whether
 # diffrax was imported (a stored program needs only jax).
 _COMMAND = r"""

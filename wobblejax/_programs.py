@@ -39,8 +39,9 @@ from ._atomic import atomic_path
 log = logging.getLogger(__name__)
 
 #: What this process did, per program name (for tests and benchmarks): ``traced`` (exported now,
-#: a first run or a new key), ``loaded`` (from disk), ``damaged`` (an entry that had to be redone).
-EVENTS: dict[str, list[str]] = {"traced": [], "loaded": [], "damaged": []}
+#: a first run or a new key), ``loaded`` (from disk), ``damaged`` (an entry that had to be redone),
+#: ``unstored`` (a program with host callbacks: run under a plain jit, not stored).
+EVENTS: dict[str, list[str]] = {"traced": [], "loaded": [], "damaged": [], "unstored": []}
 #: Seconds per step, per program name, in this process: ``read`` (the stored entry), ``export``
 #: (trace and lower the Python program), ``first_call`` (lower the stored module, compile it or load
 #: the compile from JAX's cache, and run it once).
@@ -137,11 +138,18 @@ def _store(path: Path, exported) -> None:
         warnings.warn(f"cannot store the compiled program in {path.parent}: {err}", stacklevel=3)
 
 
+class _Unstorable(Exception):
+    """The program holds host callbacks (or other effects), which ``jax.export`` cannot store."""
+
+
 def _export(name: str, build: Callable[[], Callable], args):
     specs = jax.tree_util.tree_map(_spec, args)
-    exported = jax.export.export(jax.jit(build()))(*specs)
+    try:
+        exported = jax.export.export(jax.jit(build()))(*specs)
+    except NotImplementedError as err:  # "serialization of host_callbacks is not yet implemented"
+        raise _Unstorable(str(err)) from None
     if exported.ordered_effects or exported.unordered_effects:
-        raise RuntimeError(f"program {name} has effects (host callbacks?): it cannot be cached")
+        raise _Unstorable(f"program {name} has effects")
     EVENTS["traced"].append(name)
     log.debug("program %s traced and exported", name)
     return exported
@@ -188,7 +196,14 @@ def run(name: str, build: Callable[[], Callable], args, **static):
             log.debug("program %s loaded from %s", name, path)
     if exported is None:
         clock = time.perf_counter()
-        exported = _export(name, build, args)
+        try:
+            exported = _export(name, build, args)
+        except _Unstorable:
+            # Equinox's runtime checks are host callbacks unless EQX_ON_ERROR=nan, which
+            # `import wobblejax` sets only if equinox is not imported yet: run it, do not store it.
+            _warn_unstorable(name)
+            call = _CALLABLES[key] = jax.jit(build())
+            return jax.tree_util.tree_map(np.asarray, call(*args))
         _store(path, exported)
         times["export"] = time.perf_counter() - clock
         call = _jitted(name, exported)
@@ -197,6 +212,15 @@ def run(name: str, build: Callable[[], Callable], args, **static):
         times["first_call"] = time.perf_counter() - clock
     _CALLABLES[key] = call
     return jax.tree_util.tree_map(np.asarray, out)
+
+
+def _warn_unstorable(name: str) -> None:
+    EVENTS["unstored"].append(name)
+    if len(EVENTS["unstored"]) == 1:  # once a process
+        warnings.warn(
+            f"wobblejax: the {name} program holds host callbacks (equinox was imported before wobblejax, with "
+            "EQX_ON_ERROR unset): it runs, but is compiled again in every process; import wobblejax first, "
+            "or set EQX_ON_ERROR=nan, to keep its compile", stacklevel=4)  # fmt: skip
 
 
 def _jitted(name: str, exported):
