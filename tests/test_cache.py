@@ -115,7 +115,7 @@ def test_second_process_runs_the_stored_program_without_tracing(tmp_path):
     assert first["compiled"] >= 1, first  # the first process compiled the stored program
     assert list((tmp_path / "programs").glob("simulate-*.jaxprog")), list(tmp_path.rglob("*"))
     second, out2, _ = _command(tmp_path)
-    assert second["events"] == {"traced": [], "loaded": ["simulate"], "damaged": []}, second
+    assert second["events"] == {"traced": [], "loaded": ["simulate"], "damaged": [], "unstored": []}, second
     assert second["compiled"] == 0, second  # its compile came from JAX's cache
     assert not second["diffrax"], "the warm path imported diffrax"
     assert out1 == out2 and out2["impact_peak_N"] > 0
@@ -142,7 +142,7 @@ def programs(tmp_path, monkeypatch):
 
     monkeypatch.setattr(_config, "_ENABLED", [tmp_path])
     monkeypatch.setattr(_programs, "_CALLABLES", {})
-    monkeypatch.setattr(_programs, "EVENTS", {"traced": [], "loaded": [], "damaged": []})
+    monkeypatch.setattr(_programs, "EVENTS", {"traced": [], "loaded": [], "damaged": [], "unstored": []})
     return _programs
 
 
@@ -155,7 +155,7 @@ def test_a_stored_program_is_loaded_and_gives_the_same_result(programs):
     assert np.array_equal(programs.run("double", _double, (x,))["y"], 2 * x)
     programs._CALLABLES.clear()  # as a new process
     assert np.array_equal(programs.run("double", _double, (x + 1,))["y"], 2 * (x + 1))
-    assert programs.EVENTS == {"traced": ["double"], "loaded": ["double"], "damaged": []}
+    assert programs.EVENTS == {"traced": ["double"], "loaded": ["double"], "damaged": [], "unstored": []}
     programs.run("double", _double, (np.arange(4.0),))  # another shape: another program
     assert programs.EVENTS["traced"] == ["double", "double"]
 
