@@ -192,7 +192,7 @@ def test_impact_errors_of_stances_without_an_impact_peak():
     found = wj.stances(wj.ForcePlate(t, force, rate))
     assert np.all(np.isnan(found.metric("impact_peak_N")))
     imp = _fit_stances._impact_errors(found, np.array([0, 1]), wj.Body(), wj.Shoe.hard(), 2.0,
-                                      np.array([0.6, 0.6]), np.zeros(2))  # fmt: skip
+                                      [wj.touchdown_state(0.6)] * 2, np.zeros(2))  # fmt: skip
     assert imp["measured_peak_N"] is None and imp["peak_error_rel"] is None and imp["time_error_s"] is None
     assert imp["model_has_impact_peak"] == 2 and imp["model_peak_N"] > 0  # Table 1 on the hard shoe has one
 
@@ -202,3 +202,55 @@ def test_impact_errors_of_stances_without_an_impact_peak():
 
     text = "\n".join(_identify_report._verdict(Fit(), {"r2_ensemble": 0.9, "r2_table": 0.5}))
     assert "have no impact peak" in text and "has one" in text
+
+
+def test_the_screens_impact_peak_is_the_first_local_maximum_within_50_ms():
+    """``_grid_impact`` follows the definition of ``wj.metrics`` on a grid: the first local maximum
+    within 50 ms (a later or no maximum: NaN); ``_screen_impact_errors`` compares it with the mean of
+    the measured stances, each at the candidate's own best offset."""
+    from wobblejax._fit_stances import _grid_impact, _screen_impact_errors
+
+    ts = np.arange(0.0, 0.12, 2.5e-4)
+    two_peaks = 1200 * np.exp(-(((ts - 0.030) / 0.008) ** 2)) + 1800 * np.exp(-(((ts - 0.090) / 0.03) ** 2))
+    peak, when = (float(v) for v in _grid_impact(ts, two_peaks))
+    i = int(np.argmax(np.where(ts < 0.05, two_peaks, 0)))
+    assert when == ts[i] and peak == two_peaks[i] and abs(when - 0.030) < 1e-3
+    assert all(np.isnan(float(v)) for v in _grid_impact(ts, 1800 * np.sin(np.pi * ts / 0.24)))  # rises past 50 ms
+    late = 1500 * np.exp(-(((ts - 0.070) / 0.01) ** 2))  # its only maximum at 70 ms
+    assert np.isnan(float(_grid_impact(ts, late)[0]))
+
+    class Measured:  # two stances, impact peaks 1000 and 1200 N at 30 and 34 ms after the threshold
+        def metric(self, key):
+            values = {"impact_peak_N": [1000.0, 1200.0, 9e9], "impact_time_s": [0.030, 0.034, 0.0]}
+            return np.array(values[key])
+
+    errors = _screen_impact_errors(Measured(), [0, 1], np.array([1210.0, np.nan]), np.array([0.036, np.nan]),
+                                   np.array([[0.002, 0.004], [0.0, 0.0]]))  # fmt: skip
+    np.testing.assert_allclose(errors[0], [1210.0 / 1100.0 - 1, 0.036 - 0.035], rtol=1e-12)
+    assert np.all(np.isnan(errors[1]))
+
+
+@pytest.mark.slow
+def test_the_lower_body_velocity_prototype_recovers_a_known_ratio():
+    """The prototype ``v_lower_ratio``: stances made by the scipy reference with m1, m2 at 1.3 v0 and
+    m3, m4 at v0 are fitted back to the ratio, the v0s and the offsets; without it, every mass at v0."""
+    from wobblejax._fit_stances import _touchdown
+
+    np.testing.assert_array_equal(_touchdown({}, 0.7), wj.touchdown_state(0.7))
+    np.testing.assert_allclose(_touchdown({"v_lower_ratio": 1.3}, 0.7), [0, 0, 0, 0, 0.91, 0.91, 0.7, 0.7])
+    t = np.arange(0.0, 0.8, 1.0 / RATE)
+    f = np.zeros_like(t)
+    for v0, onset in zip(V0S, ONSETS):
+        y0 = [0.0] * 4 + [1.3 * v0] * 2 + [v0] * 2
+        ts, grf, *_ = ref.solve(body=RUNNER, shoe=ref.HARD, y0=y0, t1=0.15, dt=1e-5)
+        tau = t - onset
+        inside = (tau >= 0) & (tau <= 0.15)
+        f[inside] = np.interp(tau[inside], ts, grf)
+        ramp = (tau > 0.15) & (tau < 0.18)
+        f[ramp] = grf[-1] * (0.18 - tau[ramp]) / 0.03
+    found = wj.stances(wj.ForcePlate(t, f, RATE))
+    fit = fit_stances(found, body=wj.Body(**RUNNER), free=("v_lower_ratio",), window=0.06, screen=0, v0=1.0)
+    assert fit.result.converged
+    assert fit.values["v_lower_ratio"] == pytest.approx(1.3, rel=1e-3)
+    np.testing.assert_allclose(fit.v0, V0S, rtol=1e-3)
+    assert fit.r2 > 0.9999 and fit.to_dict()["units"]["v_lower_ratio"] == ""

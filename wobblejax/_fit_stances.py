@@ -15,6 +15,14 @@ are simulated in vmapped chunks of :func:`wobblejax.simulate` on the fit's own g
 squared residual over every stance's window, each stance at its best touchdown offset. Ranking by
 the curve, not by the peaks: a candidate with the right peaks can miss the rise between them. The
 best ``starts`` are polished by the fit loop :func:`wobblejax._fit.fit`; the best of them is the result.
+The screen also records each candidate's impact peak (the first local maximum within 50 ms, as
+:func:`wobblejax.metrics`, on the screen's grid) against the measured one, so that a result can say
+what the best candidate meeting an impact-peak goal reaches (``StanceFit.screen_impact_error``).
+
+A prototype, not the default: ``"v_lower_ratio"`` in ``free`` fits the lower body's (m1, m2)
+touchdown velocity as a shared multiple of each stance's ``v0_k``, the upper body (m3, m4) at
+``v0_k``; the paper moves every mass at the same velocity (section 2) and varies the lower body's in
+its Fig. 2c.
 """
 
 from __future__ import annotations
@@ -32,6 +40,7 @@ import numpy as np
 
 from . import _fit
 from ._identify import check_structure
+from ._metrics import IMPACT_WINDOW
 from ._model import touchdown_state
 from ._names import FIT_UNITS as UNITS
 from ._names import FITTABLE
@@ -45,6 +54,7 @@ DT_RANGE = (-0.004, 0.012)  # s: first contact to the threshold crossing (< 0 wh
 V0_RANGE = (0.05, 4.0)  # m/s
 SCREEN_MAX_STEPS = 1024  # a screened candidate needing more solver steps is dropped (Table 1: ~100 to 0.12 s);
 # in a vmapped chunk the slowest member sets the pace of all of them
+LOWER_RATIO = "v_lower_ratio"  # the prototype's shared parameter: lower body's touchdown velocity / v0_k
 OUTSIDE_NOTE = ("the fall from the active peak to toe-off is outside the fit: the passive model has no "
                 "push-off and cannot take off (section 2)")  # fmt: skip
 
@@ -56,6 +66,15 @@ class _Grid:
     n_stances: int
 
 
+def _touchdown(params, v0k) -> jax.Array:
+    """A stance's touchdown state (section 2): every mass at ``v0_k`` (m/s, down), or, where ``params``
+    holds the prototype's ``v_lower_ratio``, m1 and m2 at ``v_lower_ratio * v0_k``."""
+    state = touchdown_state(v0k)
+    if LOWER_RATIO in params:
+        state = state.at[..., 4:6].multiply(params[LOWER_RATIO])
+    return state
+
+
 def _stance_grf(params, v0k, dtk, ts, t1):
     """Model GRF (N) of one stance at its samples ``ts`` (s since the threshold crossing): the solve
     of :func:`wobblejax.simulate` (section 2) saved at exactly ``ts + dt_k`` (no interpolation; before
@@ -64,7 +83,7 @@ def _stance_grf(params, v0k, dtk, ts, t1):
     shoe = Shoe(**{n: params[n] for n in Shoe.FIELDS})
     area = jnp.asarray(params["area"], jnp.float64)
     tols = jnp.asarray(DEFAULT_RTOL, jnp.float64), jnp.asarray(DEFAULT_ATOL, jnp.float64)
-    run = _solve(body, shoe, touchdown_state(v0k), area, jnp.asarray(t1, jnp.float64), *tols, n_save=ts.shape[0],
+    run = _solve(body, shoe, _touchdown(params, v0k), area, jnp.asarray(t1, jnp.float64), *tols, n_save=ts.shape[0],
                  max_steps=DEFAULT_MAX_STEPS, adjoint=diffrax.ForwardMode(), ts=jnp.maximum(ts + dtk, 0.0))  # fmt: skip
     return run.grf
 
@@ -128,6 +147,10 @@ class StanceFit:
         impact: measured vs model impact peak (N) and time (ms since first contact), means over stances.
         screened, screen_r2: candidates screened, and the pooled R^2 of each over the window (each
             stance at its best touchdown offset, the shared v0), best first.
+        screen_r2_worst: each screened candidate's R^2 on its worst stance (same order).
+        screen_impact_error: (screened, 2), each candidate's impact peak against the measured
+            stances' mean, model minus measured: relative peak error and time error (s, each stance
+            at the candidate's best offset); NaN where the candidate has no impact peak (same order).
         notes: what lies outside the fit, structural notes.
 
     Class attributes: ``DEFAULT_FREE`` (the shared parameters fitted by default), ``V0_RANGE``
@@ -157,6 +180,8 @@ class StanceFit:
     impact: dict
     screened: int
     screen_r2: np.ndarray
+    screen_r2_worst: np.ndarray
+    screen_impact_error: np.ndarray
     notes: list[str]
     poorly_determined: list[str]
 
@@ -168,12 +193,18 @@ class StanceFit:
     def ci95(self) -> dict[str, tuple[float, float]]:
         return {n: self.result.ci95[n] for n in self.values}
 
+    def touchdown_state(self, k: int) -> np.ndarray:
+        """Stance k's fitted touchdown state (8,): x = 0, every mass at ``v0[k]`` (m/s), or m1 and m2
+        at ``v_lower_ratio * v0[k]`` where that prototype was fitted. ``simulate(body, shoe,
+        y0=fit.touchdown_state(k), area=fit.area)`` runs the fitted model of stance k."""
+        return np.asarray(_touchdown(self.values, self.v0[k]))
+
     def to_dict(self) -> dict:
         r = self.result
         return {
             **self.values,
             "ci95": {n: list(r.ci95[n]) for n in self.values},
-            "units": {n: UNITS[n] for n in self.values},
+            "units": {n: UNITS.get(n, "") for n in self.values},
             "r2": self.r2,
             "r2_per_stance": self.r2_per_stance.tolist(),
             "rmse_N": self.rmse_N,
@@ -205,17 +236,27 @@ def _draw(base, free, n, seed, spread, v0_guess):
     return cand, v0_guess * np.exp(rng.uniform(-0.7, 0.7, n))
 
 
+def _grid_impact(ts, grf):
+    """The impact peak of a GRF on a grid (N, s): its first local maximum within ``IMPACT_WINDOW``
+    of contact (the definition of :func:`wobblejax.metrics`, not refined between samples); NaN if none."""
+    inner = (grf[1:-1] > grf[:-2]) & (grf[1:-1] >= grf[2:]) & (ts[1:-1] <= IMPACT_WINDOW)
+    first = jnp.argmax(inner) + 1
+    has = inner.any()
+    return jnp.where(has, grf[first], jnp.nan), jnp.where(has, ts[first], jnp.nan)
+
+
 @functools.partial(jax.jit, static_argnames=("t1",))
 def _screen_chunk(values, data, offsets, *, t1):
     """Each candidate's GRF on the fit's save grid (one vmapped :func:`wobblejax.simulate`, failures NaN),
     scored against every stance: the squared residual (N^2) over the window at each touchdown offset
-    of ``offsets`` (s). Returns the best offset's sum per stance (n, K) and that offset (n, K)."""
+    of ``offsets`` (s). Returns the best offset's sum per stance (n, K), that offset (n, K) and the
+    candidate's impact peak and time (:func:`_grid_impact`, (n,) each)."""
 
     def one(v):
         body = Body(**{n: v[n] for n in Body.FIELDS})
         shoe = Shoe(**{n: v[n] for n in Shoe.FIELDS})
-        run = simulate(body, shoe, v0=v["v0"], area=v["area"], t1=t1, save_dt=SAVE_DT, rtol=1e-6,
-                       max_steps=SCREEN_MAX_STEPS, throw=False)
+        run = simulate(body, shoe, y0=_touchdown(v, v["v0"]), area=v["area"], t1=t1, save_dt=SAVE_DT,
+                       rtol=1e-6, max_steps=SCREEN_MAX_STEPS, throw=False)
 
         def at(dt):
             model = jnp.interp(data["ts"] + dt, run.ts, run.grf)
@@ -224,7 +265,7 @@ def _screen_chunk(values, data, offsets, *, t1):
         sse = jax.vmap(at)(offsets)  # (n_offsets, K)
         sse = jnp.where(jnp.isfinite(sse), sse, jnp.inf)
         best = jnp.argmin(sse, axis=0)
-        return jnp.min(sse, axis=0), offsets[best]
+        return (jnp.min(sse, axis=0), offsets[best], *_grid_impact(run.ts, run.grf))
 
     return jax.vmap(one)(values)
 
@@ -233,7 +274,8 @@ def _screen(base, free, data, n, seed, spread, v0_guess, chunk=256):
     """Draw n candidates (:func:`_draw`), simulate them in batches of ``chunk`` and rank them by the
     whole fitted curve: the pooled sum of squared residuals over every stance's window, each stance at
     its best touchdown offset (1 ms grid over ``DT_RANGE``). Returns ``(values, v0, dt_per_stance, sse)``
-    tuples, best first."""
+    tuples, best first, and in the same order each candidate's sums per stance (n, K), impact peak (N),
+    impact time (s since first contact) and best offset per stance (n, K)."""
     cand, v0 = _draw(base, free, n, seed, spread, v0_guess)
     values = {k: np.full(n, v) for k, v in base.items()}
     values.update(cand)
@@ -241,18 +283,17 @@ def _screen(base, free, data, n, seed, spread, v0_guess, chunk=256):
     offsets = jnp.arange(DT_RANGE[0], DT_RANGE[1] + 1e-9, 1e-3)
     arrays = {k: data[k] for k in ("ts", "grf", "weight")}
     size = min(chunk, n)
-    sse, dts = [], []
+    parts = []
     for start in range(0, n, size):
         idx = np.minimum(np.arange(start, start + size), n - 1)  # the last chunk padded: one compile
         part = {k: jnp.asarray(v[idx]) for k, v in values.items()}
-        s_k, dt_k = _screen_chunk(part, arrays, offsets, t1=data["grid"].t1)
         take = min(size, n - start)
-        sse.append(np.asarray(s_k)[:take])
-        dts.append(np.asarray(dt_k)[:take])
-    sse, dts = np.concatenate(sse), np.concatenate(dts)
+        parts.append([np.asarray(out)[:take] for out in _screen_chunk(part, arrays, offsets, t1=data["grid"].t1)])
+    sse, dts, peak, peak_t = (np.concatenate(column) for column in zip(*parts))
     total = sse.sum(axis=1)
     order = np.argsort(total)
-    return [({name: float(cand[name][i]) for name in free}, float(v0[i]), dts[i], float(total[i])) for i in order]
+    ranked = [({name: float(cand[name][i]) for name in free}, float(v0[i]), dts[i], float(total[i])) for i in order]
+    return ranked, sse[order], peak[order], peak_t[order], dts[order]
 
 
 def fit_stances(
@@ -296,9 +337,10 @@ def fit_stances(
         progress: ``progress(k, n)`` before the fit loop's start k of n (:func:`wobblejax._fit.fit`).
     """
     free = tuple(dict.fromkeys(free))
-    unknown = [n for n in free if n not in FITTABLE or n == "v0"]
+    unknown = [n for n in free if (n not in FITTABLE and n != LOWER_RATIO) or n == "v0"]
     if unknown:
-        raise ValueError(f"unknown free parameter {unknown[0]!r} (fittable: {', '.join(FITTABLE[:-2])}, area)")
+        raise ValueError(f"unknown free parameter {unknown[0]!r} (fittable: {', '.join(FITTABLE[:-2])}, area; "
+                         f"the prototype {LOWER_RATIO})")
     notes = [OUTSIDE_NOTE] + check_structure(free)
     if mass is None:
         mass = stances.mass if stances.mass is not None else stances.body_weight_N / GRAVITY
@@ -321,12 +363,17 @@ def fit_stances(
     data = {"ts": jnp.asarray(T), "grf": jnp.asarray(F), "weight": jnp.asarray(W),
             "grid": _Grid(t1=t1, save_dt=SAVE_DT, n_stances=n_k)}  # fmt: skip
     base = to_columns(body, shoe, v0=v0, area=area)
+    if LOWER_RATIO in free:
+        base[LOWER_RATIO] = 1.0  # its start: section 2's touchdown, every mass at v0
     start_sets = [({n: base[n] for n in free}, v0, np.full(n_k, 0.002), math.nan)]
-    screen_r2 = np.array([])
+    screen_r2 = screen_r2_worst = np.array([])
+    screen_impact_error = np.zeros((0, 2))
     if screen:
-        ranked = _screen(base, free, data, int(screen), seed, spread, v0)
+        ranked, sse_k, peak, peak_t, dt_k = _screen(base, free, data, int(screen), seed, spread, v0)
         pooled = F[W > 0]
         screen_r2 = 1 - np.array([r[3] for r in ranked]) / float(np.sum((pooled - pooled.mean()) ** 2))
+        screen_r2_worst = np.min(1 - sse_k / np.array([np.sum((f - f.mean()) ** 2) for f in fs]), axis=1)
+        screen_impact_error = _screen_impact_errors(stances, picks, peak, peak_t, dt_k)
         start_sets = ranked[: max(int(starts), 1)]
     transforms = {n: {"b": "interval:0:4", "d": "interval:0:4", "e": "interval:0:4"}.get(n, "log") for n in free}
     for k in range(n_k):
@@ -355,7 +402,7 @@ def fit_stances(
     r2 = 1 - ss_res / float(np.sum((pooled_f - pooled_f.mean()) ** 2))
     r2_k = np.array([1 - np.sum((m - f) ** 2) / np.sum((f - f.mean()) ** 2) for m, f in zip(model, fs)])
     rmse = math.sqrt(ss_res / pooled_f.size)
-    impact = _impact_errors(stances, picks, fitted_body, fitted_shoe, area, v0s, dts)
+    impact = _impact_errors(stances, picks, fitted_body, fitted_shoe, area, [_touchdown(values, v) for v in v0s], dts)
     poorly = []
     for n in free:
         lo, hi = result.ci95[n]
@@ -365,19 +412,32 @@ def fit_stances(
         values={n: result.values[n] for n in free}, v0=v0s, dt=dts, result=result, body=fitted_body,
         shoe=fitted_shoe, area=area, stances_used=picks, ts=ts, grf=fs, model=model, r2=r2, r2_per_stance=r2_k,
         rmse_N=rmse, rmse_BW=rmse / (mass * GRAVITY), impact=impact, screened=int(screen), screen_r2=screen_r2,
-        notes=notes, poorly_determined=poorly,
+        screen_r2_worst=screen_r2_worst, screen_impact_error=screen_impact_error, notes=notes, poorly_determined=poorly,
     )  # fmt: skip
 
 
-def _impact_errors(stances, picks, body, shoe, area, v0s, dts) -> dict:
-    """Measured vs model impact peak (N) and time (s since first contact), means over the stances."""
+def _screen_impact_errors(stances, picks, peak, peak_t, dts) -> np.ndarray:
+    """(n, 2): each screened candidate's impact peak (N) and time (s since first contact) against
+    the mean of the measured stances' (each at the candidate's best offset ``dts`` (n, K)): relative
+    peak error and time error (s); NaN where either has no impact peak."""
+    measured_f = stances.metric("impact_peak_N")[picks]
+    seen = np.isfinite(measured_f)
+    if not seen.any():
+        return np.full((len(peak), 2), np.nan)
+    measured_t = np.mean(stances.metric("impact_time_s")[picks][seen] + dts[:, seen], axis=1)
+    return np.stack([peak / np.mean(measured_f[seen]) - 1, peak_t - measured_t], axis=1)
+
+
+def _impact_errors(stances, picks, body, shoe, area, states, dts) -> dict:
+    """Measured vs model impact peak (N) and time (s since first contact), means over the stances;
+    ``states`` are the stances' touchdown states (:func:`_touchdown`)."""
     from ._metrics import metrics
 
     measured_f = stances.metric("impact_peak_N")[picks]
     measured_t = stances.metric("impact_time_s")[picks] + dts
     model_f, model_t = [], []
-    for v0k in v0s:
-        m = metrics(simulate(body, shoe, v0=float(v0k), area=area, t1=0.25))
+    for y0 in states:
+        m = metrics(simulate(body, shoe, y0=y0, area=area, t1=0.25))
         model_f.append(float(m.impact_peak))
         model_t.append(float(m.impact_time))
     # A runner without an impact peak (a forefoot strike, a filtered trace) has None measured.
