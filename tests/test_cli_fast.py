@@ -67,3 +67,11 @@ def test_the_package_still_works_through_its_lazy_names():
         assert "no_such_name" in str(err)
     else:
         raise AssertionError("an unknown name must raise AttributeError")
+
+
+def test_the_public_namespace_is_the_exported_names():
+    """``dir(wj)`` and tab completion show what the package exports, not the modules it uses itself."""
+    import wobblejax as wj
+
+    public = {n for n in dir(wj) if not n.startswith("_")}
+    assert public == set(wj.__all__), sorted(public ^ set(wj.__all__))

@@ -4,9 +4,9 @@ The names below are imported on first use (``wj.simulate`` imports jax, diffrax 
 ``import wobblejax`` and the command line's ``--help`` and input errors cost no jax import.
 """
 
-import importlib
-import os
-import sys
+import importlib as _importlib
+import os as _os
+import sys as _sys
 
 try:  # the installed distribution's version (pyproject.toml), not a second copy of it
     from importlib.metadata import version as _dist_version
@@ -17,16 +17,16 @@ except Exception:  # pragma: no cover - running from a tree that is not installe
 
 # float64 throughout: set now if jax is imported already, else through its environment variable
 # (read when jax is imported); the first use of a name below sets it again.
-if "jax" in sys.modules:
-    sys.modules["jax"].config.update("jax_enable_x64", True)
+if "jax" in _sys.modules:
+    _sys.modules["jax"].config.update("jax_enable_x64", True)
 else:
-    os.environ["JAX_ENABLE_X64"] = "1"
+    _os.environ["JAX_ENABLE_X64"] = "1"
 # Equinox's runtime checks (inside diffrax) are host callbacks, and JAX's persistent compilation
 # cache refuses programs that hold one: with EQX_ON_ERROR=nan they become NaN instead, and the
 # solves report failures as status codes that the API checks on the host (``raise_on_failure``).
 # Set only if equinox is not imported yet and the user has not chosen (README, "Errors").
-if "equinox" not in sys.modules:
-    os.environ.setdefault("EQX_ON_ERROR", "nan")
+if "equinox" not in _sys.modules:
+    _os.environ.setdefault("EQX_ON_ERROR", "nan")
 
 #: Public name -> the module (under wobblejax) that defines it.
 _EXPORTS = {
@@ -61,7 +61,7 @@ def __getattr__(name: str):
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    value = getattr(importlib.import_module(f"wobblejax.{module}"), name)
+    value = getattr(_importlib.import_module(f"wobblejax.{module}"), name)
     globals()[name] = value  # later look-ups skip this function
     return value
 
