@@ -151,6 +151,8 @@ class StanceFit:
         screen_impact_error: (screened, 2), each candidate's impact peak against the measured
             stances' mean, model minus measured: relative peak error and time error (s, each stance
             at the candidate's best offset); NaN where the candidate has no impact peak (same order).
+        screen_values, screen_dt: each screened candidate's free values and its v0 ({name: (screened,)};
+            every stance at that v0) and its best touchdown offset per stance (screened, K; s), same order.
         notes: what lies outside the fit, structural notes.
 
     Class attributes: ``DEFAULT_FREE`` (the shared parameters fitted by default), ``V0_RANGE``
@@ -182,6 +184,8 @@ class StanceFit:
     screen_r2: np.ndarray
     screen_r2_worst: np.ndarray
     screen_impact_error: np.ndarray
+    screen_values: dict[str, np.ndarray]
+    screen_dt: np.ndarray
     notes: list[str]
     poorly_determined: list[str]
 
@@ -275,7 +279,7 @@ def _screen(base, free, data, n, seed, spread, v0_guess, chunk=256):
     whole fitted curve: the pooled sum of squared residuals over every stance's window, each stance at
     its best touchdown offset (1 ms grid over ``DT_RANGE``). Returns ``(values, v0, dt_per_stance, sse)``
     tuples, best first, and in the same order each candidate's sums per stance (n, K), impact peak (N),
-    impact time (s since first contact) and best offset per stance (n, K)."""
+    impact time (s since first contact), best offset per stance (n, K) and values ({name: (n,)}, v0 too)."""
     cand, v0 = _draw(base, free, n, seed, spread, v0_guess)
     values = {k: np.full(n, v) for k, v in base.items()}
     values.update(cand)
@@ -293,7 +297,9 @@ def _screen(base, free, data, n, seed, spread, v0_guess, chunk=256):
     total = sse.sum(axis=1)
     order = np.argsort(total)
     ranked = [({name: float(cand[name][i]) for name in free}, float(v0[i]), dts[i], float(total[i])) for i in order]
-    return ranked, sse[order], peak[order], peak_t[order], dts[order]
+    candidates = {name: cand[name][order] for name in free}
+    candidates["v0"] = v0[order]
+    return ranked, sse[order], peak[order], peak_t[order], dts[order], candidates
 
 
 def fit_stances(
@@ -367,13 +373,13 @@ def fit_stances(
         base[LOWER_RATIO] = 1.0  # its start: section 2's touchdown, every mass at v0
     start_sets = [({n: base[n] for n in free}, v0, np.full(n_k, 0.002), math.nan)]
     screen_r2 = screen_r2_worst = np.array([])
-    screen_impact_error = np.zeros((0, 2))
+    screen_impact_error, screen_dt, screen_values = np.zeros((0, 2)), np.zeros((0, n_k)), {}
     if screen:
-        ranked, sse_k, peak, peak_t, dt_k = _screen(base, free, data, int(screen), seed, spread, v0)
+        ranked, sse_k, peak, peak_t, screen_dt, screen_values = _screen(base, free, data, int(screen), seed, spread, v0)
         pooled = F[W > 0]
         screen_r2 = 1 - np.array([r[3] for r in ranked]) / float(np.sum((pooled - pooled.mean()) ** 2))
         screen_r2_worst = np.min(1 - sse_k / np.array([np.sum((f - f.mean()) ** 2) for f in fs]), axis=1)
-        screen_impact_error = _screen_impact_errors(stances, picks, peak, peak_t, dt_k)
+        screen_impact_error = _screen_impact_errors(stances, picks, peak, peak_t, screen_dt)
         start_sets = ranked[: max(int(starts), 1)]
     transforms = {n: {"b": "interval:0:4", "d": "interval:0:4", "e": "interval:0:4"}.get(n, "log") for n in free}
     for k in range(n_k):
@@ -412,7 +418,8 @@ def fit_stances(
         values={n: result.values[n] for n in free}, v0=v0s, dt=dts, result=result, body=fitted_body,
         shoe=fitted_shoe, area=area, stances_used=picks, ts=ts, grf=fs, model=model, r2=r2, r2_per_stance=r2_k,
         rmse_N=rmse, rmse_BW=rmse / (mass * GRAVITY), impact=impact, screened=int(screen), screen_r2=screen_r2,
-        screen_r2_worst=screen_r2_worst, screen_impact_error=screen_impact_error, notes=notes, poorly_determined=poorly,
+        screen_r2_worst=screen_r2_worst, screen_impact_error=screen_impact_error, screen_values=screen_values,
+        screen_dt=screen_dt, notes=notes, poorly_determined=poorly,
     )  # fmt: skip
 
 
