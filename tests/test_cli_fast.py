@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+import types
 
 # Each case runs main() in one fresh process and records the heavy modules imported after it.
 _PROBE = r"""
@@ -70,8 +71,14 @@ def test_the_package_still_works_through_its_lazy_names():
 
 
 def test_the_public_namespace_is_the_exported_names():
-    """``dir(wj)`` and tab completion show what the package exports, not the modules it uses itself."""
+    """``dir(wj)`` and tab completion show what the package exports, not the modules it uses itself
+    (its own submodules, e.g. ``wobblejax.cli`` once imported, are attributes of any package)."""
     import wobblejax as wj
+    import wobblejax.cli  # noqa: F401  (as another test in this process may have)
 
-    public = {n for n in dir(wj) if not n.startswith("_")}
+    def submodule(name):
+        value = getattr(wj, name)
+        return isinstance(value, types.ModuleType) and value.__name__ == f"wobblejax.{name}"
+
+    public = {n for n in dir(wj) if not n.startswith("_") and not submodule(n)}
     assert public == set(wj.__all__), sorted(public ^ set(wj.__all__))
