@@ -329,7 +329,8 @@ def fit_stances(
             mass, else Table 1); ``shoe``: Table 2's hard shoe by default.
         mass: body mass (kg) for the scaling and the BW units (default: the stances' mass, else
             body weight from whole strides).
-        free: shared names to fit (Body fields, a-e, area).
+        free: shared names to fit (Body fields, a-e, area; or the prototype ``"v_lower_ratio"``, see the
+            module docstring).
         which: ``"all"``, a count (spread evenly over the trial) or a list of 0-based indices.
         window: ``"active"`` (each stance's touchdown to its active peak) or an end time (s).
         v0: the touchdown velocity the screen is centred on (m/s).
