@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{label:40s} " + "  ".join(f"{w:6.2f} s ({c:5.2f} s CPU)" for w, c in times), flush=True)
         cache_mb = sum(f.stat().st_size for f in cache.rglob("*") if f.is_file()) / 1e6
         entries = sum(1 for f in cache.rglob("*") if f.is_file())
-        programs = sum(1 for _ in cache.glob("programs/*.jaxprog"))
+        programs = sum(1 for _ in cache.glob("programs/*.jaxexe"))
         probe_env = {**env, "WOBBLEJAX_CACHE_DIR": str(work / "probe-cache")}
         probes = [probe_program(work, probe_env) for _ in range(2)]
     finally:
@@ -140,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
                      f"{'' if goal is None else f'< {goal:g} s'} | {verdict} |")  # fmt: skip
     lines += ["", f"{sum(met)} of {len(met)} goals met on the second run."]
     cold, warm = (p["timings"] for p in probes)
-    warm_export = f"{warm['export']:.2f} s" if "export" in warm else "not done"
+    warm_compile = f"{warm['compile']:.2f} s" if "compile" in warm else "not done"
     lines += [
         "",
         "The stored program of `simulate` (simulate + metrics in one program, `wobblejax/_programs.py`), "
@@ -148,10 +148,10 @@ def main(argv: list[str] | None = None) -> int:
         "",
         "| step | first process | second process |",
         "|---|---:|---:|",
-        f"| trace and lower the Python program (export) | {cold.get('export', 0):.2f} s | {warm_export} |",
-        f"| read the stored program | {cold['read']:.3f} s | {warm['read']:.3f} s |",
-        f"| lower it, compile it (first) or load the compile from JAX's cache (second), run it | "
-        f"{cold['first_call']:.2f} s | {warm['first_call']:.2f} s |",
+        "| read the stored executable and load it (XLA's deserialisation) | "
+        f"{cold['read']:.3f} s | {warm['read']:.3f} s |",
+        f"| trace, lower and compile the Python program | {cold.get('compile', 0):.2f} s | {warm_compile} |",
+        f"| run it once | {cold['first_call']:.3f} s | {warm['first_call']:.3f} s |",
         "",
         f"Events: first process {probes[0]['events']}, second {probes[1]['events']}.",
     ]

@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,7 +29,8 @@ from wobblejax._config import enable_compilation_cache
 enable_compilation_cache(sys.argv[1])
 run = wj.simulate(wj.Body(), wj.Shoe.hard(), t1=0.05)
 assert int(run.status) == 0
-print(json.dumps(events))
+from wobblejax import _programs
+print(json.dumps({**events, "loaded": _programs.EVENTS["loaded"], "traced": _programs.EVENTS["traced"]}))
 """
 
 
@@ -45,9 +47,10 @@ def test_second_process_loads_the_solve_from_the_cache(tmp_path):
     assert solve, first  # the first process compiled the solve ...
     assert not first["refused"], f"programs JAX refused to cache (host callbacks): {first['refused']}"
     assert any(tmp_path.iterdir())  # ... and wrote it
+    assert first["traced"] == ["solve"], first  # compiled and stored as a program of _programs
     second = _probe(tmp_path)
-    assert set(solve) <= set(second["hit"]), second  # the second loaded it
-    assert not [name for name in second["miss"] if "solve" in name], second
+    assert second["loaded"] == ["solve"] and not second["traced"], second  # the second loaded it ...
+    assert not [name for name in second["miss"] if "solve" in name], second  # ... and compiled nothing of it
 
 
 _EQUINOX_FIRST = r"""
@@ -113,7 +116,7 @@ def test_second_process_runs_the_stored_program_without_tracing(tmp_path):
     first, out1, _ = _command(tmp_path)
     assert first["code"] == 0 and first["events"]["traced"] == ["simulate"], first
     assert first["compiled"] >= 1, first  # the first process compiled the stored program
-    assert list((tmp_path / "programs").glob("simulate-*.jaxprog")), list(tmp_path.rglob("*"))
+    assert list((tmp_path / "programs").glob("simulate-*.jaxexe")), list(tmp_path.rglob("*"))
     second, out2, _ = _command(tmp_path)
     assert second["events"] == {"traced": [], "loaded": ["simulate"], "damaged": [], "unstored": []}, second
     assert second["compiled"] == 0, second  # its compile came from JAX's cache
@@ -124,7 +127,7 @@ def test_second_process_runs_the_stored_program_without_tracing(tmp_path):
 @pytest.mark.slow
 def test_a_damaged_entry_is_traced_again_with_a_warning(tmp_path):
     _command(tmp_path)
-    (entry,) = (tmp_path / "programs").glob("simulate-*.jaxprog")
+    (entry,) = (tmp_path / "programs").glob("simulate-*.jaxexe")
     entry.write_bytes(entry.read_bytes()[: entry.stat().st_size // 2])  # a torn write
     report, out, stderr = _command(tmp_path)
     assert report["events"]["damaged"] == ["simulate"] and report["events"]["traced"] == ["simulate"], report
@@ -188,7 +191,7 @@ def test_the_source_hash_covers_every_source_file(programs):
 def test_a_damaged_entry_warns_and_is_replaced(programs, tmp_path):
     x = np.arange(3.0)
     programs.run("double", _double, (x,))
-    (entry,) = (tmp_path / "programs").glob("double-*.jaxprog")
+    (entry,) = (tmp_path / "programs").glob("double-*.jaxexe")
     entry.write_bytes(b"not a program")
     programs._CALLABLES.clear()
     with pytest.warns(UserWarning, match="damaged"):
@@ -204,3 +207,54 @@ def test_a_damaged_entry_warns_and_is_replaced(programs, tmp_path):
 def test_clear_removes_the_stored_programs(programs, tmp_path):
     programs.run("double", _double, (np.arange(3.0),))
     assert programs.clear() == 1 and not list((tmp_path / "programs").iterdir())
+
+
+def test_a_compile_is_stored_whole_when_compiled_again(programs, monkeypatch, tmp_path):
+    """An executable that JAX loaded from its own cache serialises without its machine code (loading
+    that copy fails: "Function ... not found"), so a stored program is never compiled through JAX's
+    cache: its compile is not written there, and a second compile of the same program (its entry
+    removed) is stored whole."""
+    import jax
+
+    threshold = jax.config.jax_persistent_cache_min_compile_time_secs
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)  # JAX would keep any compile
+    try:
+        x = np.arange(3.0)
+        programs.run("double", _double, (x,))
+        jax_cache = Path(jax.config.jax_compilation_cache_dir)
+        assert not list(jax_cache.glob("*wobblejax_double*")), "JAX's cache holds a stored program's compile"
+        for path in (tmp_path / "programs").iterdir():
+            path.unlink()
+        programs._CALLABLES.clear()
+        programs.run("double", _double, (x,))  # compiled again, stored again
+        programs._CALLABLES.clear()
+        assert np.array_equal(programs.run("double", _double, (x + 1,))["y"], 2 * (x + 1))
+        assert programs.EVENTS["loaded"] == ["double"] and programs.EVENTS["damaged"] == [], programs.EVENTS
+    finally:
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", threshold)
+
+
+_LAPACK = r"""
+import json, sys
+import numpy as np
+import wobblejax  # noqa: F401  (float64)
+from wobblejax import _config, _programs
+_config.enable_compilation_cache(sys.argv[1])
+import jax.numpy as jnp
+a = np.array([[4.0, 1.0], [1.0, 3.0]]); b = np.array([1.0, 2.0])
+out = _programs.run("solve2", lambda: lambda a, b: {"x": jnp.linalg.solve(a, b)}, (a, b))
+print(json.dumps({"x": out["x"].tolist(), "events": _programs.EVENTS}))
+"""
+
+
+def test_a_stored_program_with_lapack_calls_runs_in_a_fresh_process(tmp_path):
+    """A program whose executable calls LAPACK (the fits' linear solves) loads and runs in a process
+    that has lowered nothing (jaxlib fills its LAPACK table when lowering; a crash here before)."""
+    outs = []
+    for _ in range(2):
+        done = subprocess.run([sys.executable, "-c", _LAPACK, str(tmp_path)], capture_output=True, text=True,
+                              timeout=300)  # fmt: skip
+        assert done.returncode == 0, (done.returncode, done.stderr[-2000:])
+        outs.append(json.loads(done.stdout.strip().splitlines()[-1]))
+    assert outs[0]["events"]["traced"] == ["solve2"] and outs[1]["events"]["loaded"] == ["solve2"], outs
+    np.testing.assert_allclose(outs[1]["x"], np.linalg.solve([[4.0, 1.0], [1.0, 3.0]], [1.0, 2.0]), rtol=1e-14)

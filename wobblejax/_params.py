@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -45,7 +44,55 @@ def _check(name: str, value) -> None:
         check_field(name, arr)
 
 
-class Body(eqx.Module):
+class _Params:
+    """Base of Body and Shoe: an immutable record of float64 fields (``FIELDS``) and a JAX pytree whose
+    leaves are the fields in that order. Construction converts and range-checks the fields
+    (``__check_init__``); rebuilding from leaves, as jit, vmap and grad do, skips both, so a tree of
+    tracers, batched columns or derivatives is a Body or Shoe too. (Plain Python, not an equinox
+    Module: the command line's warm path then imports no equinox.)"""
+
+    FIELDS: ClassVar[tuple[str, ...]] = ()
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        keys = tuple(jax.tree_util.GetAttrKey(n) for n in cls.FIELDS)
+        jax.tree_util.register_pytree_with_keys(
+            cls,
+            lambda p: (tuple(zip(keys, (p.__dict__[n] for n in cls.FIELDS), strict=True)), None),
+            lambda _, leaves: cls._from_leaves(leaves),
+            lambda p: (tuple(p.__dict__[n] for n in cls.FIELDS), None),
+        )
+
+    def _set_fields(self, values: dict) -> None:
+        for name in self.FIELDS:
+            object.__setattr__(self, name, _as_float(name, values[name]))
+        self.__check_init__()
+
+    @classmethod
+    def _from_leaves(cls, leaves):
+        params = object.__new__(cls)
+        for name, leaf in zip(cls.FIELDS, leaves, strict=True):
+            object.__setattr__(params, name, leaf)
+        return params
+
+    def __check_init__(self):
+        for name in self.FIELDS:
+            _check(name, getattr(self, name))
+
+    def __setattr__(self, name, value):
+        kind = type(self).__name__
+        raise AttributeError(f"{kind} is immutable: wobblejax.replace(it, {name}=...) makes a changed copy")
+
+    def __eq__(self, other):
+        return type(other) is type(self) and all(
+            np.array_equal(getattr(self, n), getattr(other, n)) for n in self.FIELDS
+        )
+
+    __hash__ = None  # fields are arrays
+    __repr__ = _repr
+
+
+class Body(_Params):
     """The four-mass body of Fig. 1, Table 1 by default.
 
     Masses in kg, springs in N/m, dampers in N s/m. Table 1 prints K5's unit as kg/s; it is a spring
@@ -78,15 +125,7 @@ class Body(eqx.Module):
         k1=6e3, k2=6e3, k3=10e3, k4=10e3, k5=18e3,
         c1=300.0, c2=650.0, c4=1900.0,
     ):  # fmt: skip
-        values = dict(m1=m1, m2=m2, m3=m3, m4=m4, k1=k1, k2=k2, k3=k3, k4=k4, k5=k5, c1=c1, c2=c2, c4=c4)
-        for name, value in values.items():
-            setattr(self, name, _as_float(name, value))
-
-    def __check_init__(self):
-        for name in self.FIELDS:
-            _check(name, getattr(self, name))
-
-    __repr__ = _repr
+        self._set_fields(dict(m1=m1, m2=m2, m3=m3, m4=m4, k1=k1, k2=k2, k3=k3, k4=k4, k5=k5, c1=c1, c2=c2, c4=c4))
 
     @property
     def total_mass(self) -> jax.Array:
@@ -139,7 +178,7 @@ class Body(eqx.Module):
         )
 
 
-class Shoe(eqx.Module):
+class Shoe(_Params):
     """Shoe-ground contact parameters of section 2: ``F = A_c [a x^b + c x^d v^e]``.
 
     ``a`` in N/m^b, ``c`` in N s^e/m^(d+e); ``b, d, e`` are dimensionless exponents in
@@ -156,14 +195,11 @@ class Shoe(eqx.Module):
     UNITS: ClassVar[dict[str, str]] = SHOE_UNITS
 
     def __init__(self, a, b, c, d, e):
-        for name, value in dict(a=a, b=b, c=c, d=d, e=e).items():
-            setattr(self, name, _as_float(name, value))
+        self._set_fields(dict(a=a, b=b, c=c, d=d, e=e))
 
     def __check_init__(self):
         for name in ("a", "c", "b", "d", "e"):  # the order of the checks before
             _check(name, getattr(self, name))
-
-    __repr__ = _repr
 
     @classmethod
     def soft(cls) -> Shoe:

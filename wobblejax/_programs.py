@@ -1,33 +1,37 @@
-"""Whole programs traced once and kept on disk, so that a later process skips tracing and lowering.
+"""Whole programs compiled once and kept on disk, so that a later process neither traces nor compiles.
 
 JAX's persistent compilation cache (``_config``) saves the XLA compile of a program, but every new
 process still traces the Python code and lowers it to StableHLO before it can look the compile up:
 seconds per command. Here a top-level program (a function of flat arrays returning a dict or tuple
-of arrays) is traced once, exported (``jax.export``) and stored; a later process loads it (~1 ms),
-lowers the stored module (no tracing, no diffrax import) and finds its compile in JAX's cache.
+of arrays) is traced, compiled and its executable stored (``jax.experimental.serialize_executable``);
+a later process loads the executable and calls it: no tracing, no lowering, no compile, no diffrax
+import (XLA's own deserialisation of the executable is what remains: ~0.8 s for simulate's).
 
-An entry's key holds the program's name and static arguments, the shapes and dtypes of its inputs,
-the device count and platform, the versions of jax, jaxlib, diffrax, equinox and optax, the flags
-that change tracing (x64, ``EQX_ON_ERROR``) and a hash of every source file of the package: an edit,
-an upgrade or another machine's setup makes a new key, so a stale entry is never used. A damaged
-entry (it cannot be read, or its module cannot be lowered) is traced again, with a warning. Entries
-are written beside their final name and moved into place (``os.replace``), so concurrent writers are
-safe. The entries live in ``programs/`` inside the compilation cache folder: ``clear()`` (or
-removing that folder) empties it; ``WOBBLEJAX_PROGRAM_CACHE=0`` turns it off.
+An entry's key holds the program's name and static arguments, the shapes, dtypes and shardings of its
+inputs, the devices, the CPU (its model and instruction-set flags: an executable holds machine code),
+``XLA_FLAGS``, the versions of jax, jaxlib, diffrax, equinox and optax, the flags that change tracing
+(x64, ``EQX_ON_ERROR``) and a hash of every source file of the package: an edit, an upgrade or another
+machine makes a new key, so a stale entry is never used. A damaged entry (it cannot be read or
+loaded) is compiled again, with a warning. Entries are written beside their final name and moved
+into place (``os.replace``), so concurrent writers are safe. The entries live in ``programs/`` inside
+the compilation cache folder: ``clear()`` (or removing that folder) empties it;
+``WOBBLEJAX_PROGRAM_CACHE=0`` turns it off. Like JAX's own cache, an entry is trusted code: the folder
+must be the user's own.
 """
 
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import hashlib
 import json
 import logging
 import os
 import pickle
+import platform
 import sys
 import time
 import warnings
+import zlib
 from collections.abc import Callable
 from pathlib import Path
 
@@ -38,17 +42,18 @@ from ._atomic import atomic_path
 
 log = logging.getLogger(__name__)
 
-#: What this process did, per program name (for tests and benchmarks): ``traced`` (exported now,
-#: a first run or a new key), ``loaded`` (from disk), ``damaged`` (an entry that had to be redone),
+#: What this process did, per program name (for tests and benchmarks): ``traced`` (compiled now, a
+#: first run or a new key), ``loaded`` (from disk), ``damaged`` (an entry that had to be redone),
 #: ``unstored`` (a program with host callbacks: run under a plain jit, not stored).
 EVENTS: dict[str, list[str]] = {"traced": [], "loaded": [], "damaged": [], "unstored": []}
-#: Seconds per step, per program name, in this process: ``read`` (the stored entry), ``export``
-#: (trace and lower the Python program), ``first_call`` (lower the stored module, compile it or load
-#: the compile from JAX's cache, and run it once).
+#: Seconds per step, per program name, in this process: ``read`` (read the stored entry and load its
+#: executable), ``compile`` (trace, lower and compile the Python program, or find its compile in
+#: JAX's cache), ``first_call`` (run it once).
 TIMINGS: dict[str, dict[str, float]] = {}
 
-_CALLABLES: dict[str, Callable] = {}  # key -> the jitted call of its exported program (this process)
+_CALLABLES: dict[str, Callable] = {}  # key -> the compiled program (this process)
 _SOURCE_HASH: list[str] = []
+_FORMAT = "wobblejax-executable-2"  # the layout of an entry (a new layout is a new key)
 
 
 def enabled() -> bool:
@@ -94,6 +99,17 @@ def source_hash() -> str:
     return _SOURCE_HASH[0]
 
 
+def _machine() -> str:
+    """The CPU an executable's machine code is compiled for: its model and instruction-set flags
+    (``/proc/cpuinfo`` on Linux), else what ``platform`` knows."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return f"{platform.machine()};{platform.processor()}"
+    wanted = [line for line in text.splitlines() if line.split(":")[0].strip() in ("model name", "flags", "Features")]
+    return f"{platform.machine()};" + ";".join(sorted(set(wanted)))
+
+
 def _spec(a) -> jax.ShapeDtypeStruct:
     """Shape, dtype and (for an array spread over several devices) sharding of an input."""
     sharding = getattr(a, "sharding", None)
@@ -105,10 +121,13 @@ def _key(name: str, static: dict, args) -> str:
     devices = jax.devices()
     leaves, tree = jax.tree_util.tree_flatten(jax.tree_util.tree_map(_spec, args))
     spec = {
+        "format": _FORMAT,
         "name": name,
         "static": {k: repr(v) for k, v in sorted(static.items())},
         "inputs": [str(tree)] + [(list(s.shape), str(s.dtype), str(s.sharding)) for s in leaves],
-        "devices": [len(devices), devices[0].platform],
+        "devices": [len(devices), devices[0].platform, devices[0].client.platform_version],
+        "machine": _machine(),
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
         "source": source_hash(),
         "python": sys.version_info[:2],
     }
@@ -116,43 +135,52 @@ def _key(name: str, static: dict, args) -> str:
 
 
 def _load(path: Path):
-    """The stored Exported at ``path``, or None if there is none; raises if it is damaged."""
+    """The stored program at ``path`` as a callable ``Compiled``, or None if there is none; raises if
+    it is damaged."""
+    from jax.experimental.serialize_executable import deserialize_and_load
+
     try:
         data = path.read_bytes()
     except FileNotFoundError:
         return None
-    exported = pickle.loads(data)
-    if not isinstance(exported, jax.export.Exported):
-        raise ValueError(f"not an exported program ({type(exported).__name__})")
-    return exported
+    form, blob, in_tree, out_tree, device_ids, lapack = pickle.loads(zlib.decompress(data))
+    if form != _FORMAT:
+        raise ValueError(f"not a stored program ({form!r})")
+    if lapack:  # its LAPACK calls (e.g. a fit's linear solves) need jaxlib's LAPACK table, which
+        from jax._src.lax.linalg import initialize_lapack  # lowering fills in, and a load does not
+
+        initialize_lapack()
+    by_id = {d.id: d for d in jax.devices()}
+    return deserialize_and_load(blob, in_tree, out_tree, execution_devices=[by_id[i] for i in device_ids])
 
 
-def _store(path: Path, exported) -> None:
-    # The vjp hook is a local function (not picklable) and unused: the stored programs are only called.
-    data = pickle.dumps(dataclasses.replace(exported, _get_vjp=None), protocol=pickle.HIGHEST_PROTOCOL)
+class _Unstorable(Exception):
+    """The program holds host callbacks (or other effects), which an executable cannot carry to
+    another process."""
+
+
+def _serialized(name: str, compiled) -> bytes:
+    from jax.experimental.serialize_executable import serialize
+
+    unloaded = getattr(compiled._executable, "_unloaded_executable", None)
+    if unloaded is None or unloaded.host_callbacks or unloaded.ordered_effects or unloaded.unordered_effects:
+        raise _Unstorable(f"program {name} has host callbacks or effects")
+    try:
+        blob, in_tree, out_tree = serialize(compiled)
+        device_ids = [int(d.id) for d in compiled._executable.xla_executable.local_devices()]
+        lapack = 'custom_call_target="lapack_' in compiled.as_text()
+        return zlib.compress(pickle.dumps((_FORMAT, blob, in_tree, out_tree, device_ids, lapack)), 1)
+    except Exception as err:  # e.g. a callback that cannot be pickled
+        raise _Unstorable(f"program {name}: {type(err).__name__}: {err}") from None
+
+
+def _store(path: Path, data: bytes) -> None:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with atomic_path(path) as tmp:
             tmp.write_bytes(data)
     except OSError as err:  # a read-only cache still runs the program, it only does not keep it
         warnings.warn(f"cannot store the compiled program in {path.parent}: {err}", stacklevel=3)
-
-
-class _Unstorable(Exception):
-    """The program holds host callbacks (or other effects), which ``jax.export`` cannot store."""
-
-
-def _export(name: str, build: Callable[[], Callable], args):
-    specs = jax.tree_util.tree_map(_spec, args)
-    try:
-        exported = jax.export.export(jax.jit(build()))(*specs)
-    except NotImplementedError as err:  # "serialization of host_callbacks is not yet implemented"
-        raise _Unstorable(str(err)) from None
-    if exported.ordered_effects or exported.unordered_effects:
-        raise _Unstorable(f"program {name} has effects")
-    EVENTS["traced"].append(name)
-    log.debug("program %s traced and exported", name)
-    return exported
 
 
 def run(name: str, build: Callable[[], Callable], args, **static):
@@ -173,45 +201,63 @@ def run(name: str, build: Callable[[], Callable], args, **static):
     call = _CALLABLES.get(key)
     if call is not None:
         return jax.tree_util.tree_map(np.asarray, call(*args))
-    path = folder() / f"{key}.jaxprog"
+    path = folder() / f"{key}.jaxexe"
     times = TIMINGS.setdefault(name, {})
     clock = time.perf_counter()
-    exported = None
     try:
-        exported = _load(path)
-    except Exception as err:  # damaged: trace again below and overwrite it
+        call = _load(path)
+    except Exception as err:  # damaged: compile again below and overwrite it
         _damaged(name, path, err)
+        call = None
     times["read"] = time.perf_counter() - clock
-    if exported is not None:
-        call = _jitted(name, exported)
+    if call is not None:
         clock = time.perf_counter()
         try:
             out = jax.block_until_ready(call(*args))
-        except Exception as err:  # a stored module that does not lower or compile
+        except Exception as err:  # an executable that loads but does not run on these inputs
             _damaged(name, path, err)
-            exported = None
+            call = None
         else:
             times["first_call"] = time.perf_counter() - clock
             EVENTS["loaded"].append(name)
             log.debug("program %s loaded from %s", name, path)
-    if exported is None:
+    if call is None:
         clock = time.perf_counter()
+        call = _compile(build(), f"wobblejax_{key.replace('-', '_')}", args)
+        times["compile"] = time.perf_counter() - clock
         try:
-            exported = _export(name, build, args)
+            data = _serialized(name, call)
         except _Unstorable:
             # Equinox's runtime checks are host callbacks unless EQX_ON_ERROR=nan, which
             # `import wobblejax` sets only if equinox is not imported yet: run it, do not store it.
             _warn_unstorable(name)
-            call = _CALLABLES[key] = jax.jit(build())
-            return jax.tree_util.tree_map(np.asarray, call(*args))
-        _store(path, exported)
-        times["export"] = time.perf_counter() - clock
-        call = _jitted(name, exported)
+        else:
+            EVENTS["traced"].append(name)
+            _store(path, data)
         clock = time.perf_counter()
         out = jax.block_until_ready(call(*args))
         times["first_call"] = time.perf_counter() - clock
     _CALLABLES[key] = call
     return jax.tree_util.tree_map(np.asarray, out)
+
+
+def _compile(program: Callable, label: str, args):
+    """A fresh XLA compile of ``program`` on ``args``, never one read from JAX's persistent cache: an
+    executable that JAX loaded from its cache serialises without its machine code (XLA 0.10: loading
+    that copy fails with "Function ... not found"). The program is named by its key (JAX's cache keys
+    hash the name, so no entry of JAX's matches it) and JAX does not write it to its own cache (this
+    store keeps it)."""
+
+    def named(*a):
+        return program(*a)
+
+    named.__name__ = named.__qualname__ = label
+    threshold = jax.config.jax_persistent_cache_min_compile_time_secs
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", float("inf"))
+    try:
+        return jax.jit(named).lower(*args).compile()
+    finally:
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", threshold)
 
 
 def _warn_unstorable(name: str) -> None:
@@ -223,20 +269,10 @@ def _warn_unstorable(name: str) -> None:
             "or set EQX_ON_ERROR=nan, to keep its compile", stacklevel=4)  # fmt: skip
 
 
-def _jitted(name: str, exported):
-    """``jit`` of the stored program's call, named ``wobblejax_<name>`` (JAX's logs and cache names)."""
-
-    def call(*args):
-        return exported.call(*args)
-
-    call.__name__ = call.__qualname__ = f"wobblejax_{name}"
-    return jax.jit(call)
-
-
 def _damaged(name: str, path: Path, err: Exception) -> None:
     EVENTS["damaged"].append(name)
     warnings.warn(f"the stored program {path.name} is damaged ({type(err).__name__}: {str(err)[:120]}); "
-                  "tracing it again", stacklevel=4)  # fmt: skip
+                  "compiling it again", stacklevel=4)  # fmt: skip
     with contextlib.suppress(OSError):
         path.unlink()
 

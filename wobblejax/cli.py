@@ -9,7 +9,9 @@ heavy modules after checking its input. A new command is one module and one line
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
+import logging
 import os
 import sys
 import warnings
@@ -57,9 +59,39 @@ def _use_every_core() -> None:
         os.environ["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={os.cpu_count() or 1}"
 
 
+def _short_lived_process() -> None:
+    """Settings for the console script's own process (not a call from Python, whose JAX may already
+    be running): every core; the cyclic garbage collector run ~100x less often (a full collection
+    walks the millions of objects that importing jax and matplotlib make: 0.7 s of a 5-point sweep;
+    garbage still goes, later); numpy's BLAS on one thread (its idle threads spin on the cores the
+    XLA program needs; wobblejax's own arithmetic runs in XLA)."""
+    _use_every_core()
+    gc.set_threshold(100_000, 50, 100)
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    os.environ.setdefault("MPLBACKEND", "Agg")  # figures go to files; also skips matplotlib's backend search
+
+
+def _exit_now(code: int) -> None:
+    """End the process without tearing down JAX's compiled programs and the interpreter's objects
+    (~0.3 s): every output is written and closed by now; only the standard streams and logging need
+    flushing."""
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:
+            code = code or 1  # e.g. a closed pipe: the output did not all arrive
+    os._exit(code)
+
+
 def main(argv: list[str] | None = None) -> int:
-    if argv is None:  # the console script (not a call from Python, whose JAX may already be running)
-        _use_every_core()
+    if argv is None:  # the console script
+        _short_lived_process()
+        _exit_now(_main(None))
+    return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     from ._config import enable_compilation_cache

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-from . import pyplot
+from . import subplots
 
 
 def plot_fit(fit, title: str):
     """A body fit (``fit-body --plot``): the measured GRF (dots, over the line) and the fitted model
     against time since touchdown (ms), and their difference below. Returns the figure."""
-    plt = pyplot()
-    fig, (ax, ax_r) = plt.subplots(2, 1, figsize=(7, 5.2), sharex=True, height_ratios=(3, 1), layout="constrained")
+    fig, (ax, ax_r) = subplots(2, 1, figsize=(7, 5.2), sharex=True, height_ratios=(3, 1), layout="constrained")
     t_ms = fit.ts * 1e3
     # the measured dots drawn over the fitted line, in another colour, so the fit never hides them
     ax.plot(t_ms, fit.model_grf, "-", color="C3", lw=1.4, zorder=2, label=f"fitted model (RMSE {fit.rmse:.1f} N)")
@@ -29,8 +28,7 @@ def plot_fit(fit, title: str):
 def plot_stance_fit(fit, title: str):
     """A multi-stance fit: each stance's samples (dots) and its fitted model (lines), with R^2 and
     RMSE in the title. Returns the figure."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.4), layout="constrained")
+    fig, ax = subplots(figsize=(7, 4.4), layout="constrained")
     for k, (t, f, m) in enumerate(zip(fit.ts, fit.grf, fit.model)):
         ax.plot(t * 1e3, m, "-", color="C3", lw=0.9, alpha=0.8, zorder=2, label="fitted model" if k == 0 else None)
         ax.plot(t * 1e3, f, ".", ms=2.5, color="0.2", alpha=0.6, zorder=3, label="measured" if k == 0 else None)
@@ -46,8 +44,7 @@ def plot_fitted_ensemble(t, mean, sd, models: dict, title: str):
     """A trial's ensemble (mean +- SD, N, against time since threshold touchdown in s) beside model
     curves on the same times (``{label: curve}``: the first dashed, the last the fitted one, red).
     Returns the figure."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.4), layout="constrained")
+    fig, ax = subplots(figsize=(7, 4.4), layout="constrained")
     ax.fill_between(t * 1e3, mean - sd, mean + sd, color="0.8", lw=0, label="measured mean +- SD")
     ax.plot(t * 1e3, mean, color="k", lw=1.4, label="measured mean")
     styles = [dict(color="C0", lw=1.4, ls="--")] * (len(models) - 1) + [dict(color="C3", lw=1.6)]

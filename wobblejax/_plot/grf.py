@@ -8,7 +8,7 @@ import numpy as np
 
 from .._metrics import Metrics, metrics
 from .._simulate import Run
-from . import pyplot
+from . import colormap, subplots
 
 #: Legend labels of the peak markers (▼, ● in ``plot_grf``): the key sits in the legend, not over a curve.
 IMPACT_KEY, ACTIVE_KEY = "impact peak", "active peak"
@@ -32,10 +32,9 @@ def plot_grf(
     Returns the figure."""
     from matplotlib.lines import Line2D
 
-    plt = pyplot()
-    fig = ax.figure if ax is not None else plt.subplots(figsize=(7, 4.2), layout="constrained")[1].figure
+    fig = ax.figure if ax is not None else subplots(figsize=(7, 4.2), layout="constrained")[1].figure
     ax = ax or fig.axes[0]
-    cmap = plt.get_cmap("viridis")
+    cmap = colormap("viridis")
     colors = colors or [cmap(0.1 + 0.8 * i / max(len(runs) - 1, 1)) for i in range(len(runs))]
     for k, (run, label, color) in enumerate(zip(runs, labels, colors, strict=True)):
         thick = k == highlight
@@ -90,8 +89,7 @@ def plot_grf_displacement(run: Run, *, mass_index: int = 2, title: str = "", ax=
     """GRF (N) against the downward displacement (mm) of one mass (default m3, Fig. 2b), over the
     loading phase (touchdown to the active peak, :func:`loading_end`), peaks marked as in
     :func:`plot_grf`."""
-    plt = pyplot()
-    fig = ax.figure if ax is not None else plt.subplots(figsize=(6.4, 4.4), layout="constrained")[1].figure
+    fig = ax.figure if ax is not None else subplots(figsize=(6.4, 4.4), layout="constrained")[1].figure
     ax = ax or fig.axes[0]
     m = metrics(run)
     end = loading_end(run, m)

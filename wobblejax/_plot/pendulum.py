@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from . import pyplot
+from . import colormap, subplots
 
 
 def plot_pendulum(runs, labels: Sequence[str], *, title: str = "", noisy_forces=None):
@@ -14,9 +14,8 @@ def plot_pendulum(runs, labels: Sequence[str], *, title: str = "", noisy_forces=
 
     ``noisy_forces``: optional per-run force arrays (in-contact samples) drawn as dots.
     """
-    plt = pyplot()
-    fig, (ax_x, ax_t) = plt.subplots(1, 2, figsize=(10, 4.2), layout="constrained")
-    cmap = plt.get_cmap("viridis")
+    fig, (ax_x, ax_t) = subplots(1, 2, figsize=(10, 4.2), layout="constrained")
+    cmap = colormap("viridis")
     for k, (run, label) in enumerate(zip(runs, labels, strict=True)):
         color = cmap(0.1 + 0.8 * k / max(len(runs) - 1, 1))
         keep = np.asarray(run.in_contact)
@@ -45,12 +44,11 @@ def plot_pendulum(runs, labels: Sequence[str], *, title: str = "", noisy_forces=
 def plot_shoe_fit(shoe_fit, *, title: str = ""):
     """Measured curves (dots) against the fitted pendulum (lines), force against deformation and
     against time, with the force residuals below. Returns the figure."""
-    plt = pyplot()
-    fig, axes = plt.subplots(
+    fig, axes = subplots(
         2, 2, figsize=(10, 6), layout="constrained", sharex="col", gridspec_kw={"height_ratios": [3, 1]}
     )
     (ax_x, ax_t), (res_x, res_t) = axes
-    cmap = plt.get_cmap("viridis")
+    cmap = colormap("viridis")
     n = len(shoe_fit.curves)
     for k, curve in enumerate(shoe_fit.curves):
         color = cmap(0.1 + 0.8 * k / max(n - 1, 1))

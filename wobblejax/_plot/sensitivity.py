@@ -6,7 +6,7 @@ import math
 from collections.abc import Sequence
 
 from .._names import BODY_FIELDS, METRIC_UNITS, SHOE_FIELDS
-from . import pyplot
+from . import subplots
 
 _METRIC_LABELS = {
     "impact_peak": "impact peak",
@@ -33,9 +33,8 @@ def plot_tornado(table, *, metrics: Sequence[str] | None = None, top: int = 18, 
 
     Bars are sorted by magnitude, largest on top; ``top`` keeps the largest ones. Returns the figure.
     """
-    plt = pyplot()
     names = list(metrics or table.elasticities)
-    fig, axes = plt.subplots(1, len(names), figsize=(3.3 * len(names) + 0.8, 0.26 * min(top, 18) + 1.6),
+    fig, axes = subplots(1, len(names), figsize=(3.3 * len(names) + 0.8, 0.26 * min(top, 18) + 1.6),
                              layout="constrained", squeeze=False)  # fmt: skip
     for ax, m in zip(axes[0], names, strict=True):
         row = {p: v for p, v in table.elasticities[m].items() if math.isfinite(v)}

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-from . import pyplot
+from . import subplots
 
 
 def plot_stances(result, title: str):
     """A trial's stances (grey) and their ensemble mean +- SD (red), against time since touchdown
     (ms) and against stance (%), impact peaks marked. Returns the figure."""
-    plt = pyplot()
-    fig, (ax, ax_n) = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
+    fig, (ax, ax_n) = subplots(1, 2, figsize=(10, 4), layout="constrained")
     for s in result:
         ax.plot(s.t * 1e3, s.force, color="0.75", lw=0.6)
         ax_n.plot(100 * s.t / s.contact_time, s.force, color="0.75", lw=0.6)

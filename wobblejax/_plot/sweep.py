@@ -8,7 +8,7 @@ from .._metrics import METRIC_KEYS
 from .._names import GRID_UNITS as UNITS
 from .._simulate import simulate
 from .._sweep import member_model
-from . import pyplot
+from . import colormap, subplots
 from .grf import describe_model, plot_grf, wrap
 
 
@@ -26,7 +26,6 @@ def plot_sweep(result, *, kind: str = "metrics", metrics=("impact_peak", "active
     """``kind="metrics"``: each metric (N, s or N/s) against the first grid axis, one line per value of
     the second axis (others at their first value). ``kind="grf"``: a family of GRF curves like Fig. 3,
     re-simulated for up to ``max_curves`` values along the first axis. Returns the figure."""
-    plt = pyplot()
     names = list(result.grid)
     first = names[0]
     label = axis_label(first)
@@ -49,12 +48,12 @@ def plot_sweep(result, *, kind: str = "metrics", metrics=("impact_peak", "active
         unknown = [m for m in metrics if m not in METRIC_KEYS]
         if unknown:
             raise ValueError(f"unknown metric {unknown[0]!r} (known: {', '.join(METRIC_KEYS)})")
-        fig, axes = plt.subplots(
+        fig, axes = subplots(
             1, len(metrics), figsize=(5.2 * len(metrics), 4), layout="constrained", squeeze=False
         )
         second = names[1] if len(names) > 1 else None
         lines = range(min(len(result.grid[second]), max_curves)) if second else [None]
-        cmap = plt.get_cmap("viridis")
+        cmap = colormap("viridis")
         for ax, metric in zip(axes[0], metrics, strict=True):
             data = getattr(result.metrics, metric)
             for j, line in enumerate(lines):
