@@ -1,5 +1,5 @@
 """A/B of the batch paths in one run (issue 11): the fused batch integrator (``_batch``, the default of
-``simulate_batch``), the vmapped diffrax solve with a step buffer it replaced (``_sweep._chunk`` at the
+``simulate_batch``), the vmapped diffrax solve with a step buffer it replaced (``_sweep._grid_chunk()`` at the
 solver's steps, still the grid mode's code), and the numba kernel at its own steps; warm, best of 3,
 all cores, interleaved ROUNDS times (the machine is shared: only ratios taken in one run compare).
 

@@ -421,7 +421,7 @@ def run_numba(v0s, ts, at_steps=False, rtol=RTOL_COMPILED):
 
 def run_replaced(v0s, chunk_per_device=1024):
     """The batch path the fused integrator replaced (issue 11): ``simulate``'s diffrax solve vmapped,
-    saving at the solver's steps into a step buffer, then the metrics (``_sweep._chunk``), chunks of
+    saving at the solver's steps into a step buffer, then the metrics (``_sweep._grid_chunk()``), chunks of
     1024 per device sharded over every device. Returns (seconds, impact peaks)."""
     body, shoe = wj.Body(), wj.Shoe.hard()
     mesh = _sweep._mesh()
@@ -435,7 +435,7 @@ def run_replaced(v0s, chunk_per_device=1024):
         peaks = []
         for s in range(0, len(v0s), chunk):
             part = {k: jax.device_put(v[s : s + chunk], sharding) for k, v in members.items()}
-            m, _, _ = _sweep._chunk(part, jnp.float64(2.0), jnp.float64(_sweep.BATCH_RTOL), jnp.float64(1e-10),
+            m, _, _ = _sweep._grid_chunk()(part, jnp.float64(2.0), jnp.float64(_sweep.BATCH_RTOL), jnp.float64(1e-10),
                                     t1=0.25, save_dt=None, max_steps=256)  # fmt: skip
             peaks.append(m.impact_peak)
         return np.concatenate([np.asarray(p) for p in jax.block_until_ready(peaks)])

@@ -98,7 +98,7 @@ from wobblejax.cli import main
 code = main(["simulate", "--t1", "0.05", "--json", "--no-progress"])
 from wobblejax import _programs
 print(json.dumps({"code": code, "events": _programs.EVENTS, "diffrax": "diffrax" in sys.modules,
-                  "compiled": len(misses)}))
+                  "equinox": "equinox" in sys.modules, "compiled": len(misses)}))
 """
 
 
@@ -120,7 +120,7 @@ def test_second_process_runs_the_stored_program_without_tracing(tmp_path):
     second, out2, _ = _command(tmp_path)
     assert second["events"] == {"traced": [], "loaded": ["simulate"], "damaged": [], "unstored": []}, second
     assert second["compiled"] == 0, second  # its compile came from JAX's cache
-    assert not second["diffrax"], "the warm path imported diffrax"
+    assert not second["diffrax"] and not second["equinox"], "the warm path imported diffrax or equinox"
     assert out1 == out2 and out2["impact_peak_N"] > 0
 
 
@@ -258,3 +258,31 @@ def test_a_stored_program_with_lapack_calls_runs_in_a_fresh_process(tmp_path):
         outs.append(json.loads(done.stdout.strip().splitlines()[-1]))
     assert outs[0]["events"]["traced"] == ["solve2"] and outs[1]["events"]["loaded"] == ["solve2"], outs
     np.testing.assert_allclose(outs[1]["x"], np.linalg.solve([[4.0, 1.0], [1.0, 3.0]], [1.0, 2.0]), rtol=1e-14)
+
+
+_SWEEP = r"""
+import json, sys
+from wobblejax.cli import main
+code = main(["sweep", "v0=0.2:1.0:3", "--plot", "s.png", "--no-progress"])
+from wobblejax import _programs
+heavy = [m for m in ("diffrax", "equinox", "optimistix", "matplotlib.pyplot", "scipy") if m in sys.modules]
+print(json.dumps({"code": code, "events": _programs.EVENTS, "heavy": heavy}))
+"""
+
+
+@pytest.mark.slow
+def test_a_warm_sweep_with_a_figure_imports_neither_diffrax_nor_pyplot(tmp_path):
+    """The second run of ``sweep --plot``: the stored batch program, a bare matplotlib figure; none of
+    the solve's, the fits' or pyplot's imports (each costs a warm command ~0.2-0.5 s)."""
+    env = {**os.environ, "WOBBLEJAX_CACHE_DIR": str(tmp_path / "cache")}
+    reports = []
+    for _ in range(2):
+        done = subprocess.run([sys.executable, "-c", _SWEEP], capture_output=True, text=True, timeout=900, env=env,
+                              cwd=tmp_path)  # fmt: skip
+        assert done.returncode == 0, done.stderr[-3000:]
+        reports.append(json.loads(done.stdout.strip().splitlines()[-1]))
+    first, second = reports
+    assert first["code"] == 0 and first["events"]["traced"] == ["batch"], first
+    assert second["events"]["loaded"] == ["batch"] and not second["events"]["traced"], second
+    assert second["heavy"] == [], second
+    assert (tmp_path / "s.png").stat().st_size > 10_000

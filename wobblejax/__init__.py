@@ -39,7 +39,7 @@ _EXPORTS = {
     **dict.fromkeys(("ForcePlate", "example_trial", "read_force_plate"), "_forceplate"),
     **dict.fromkeys(("BodyFit", "Profile", "fit_body", "profile_likelihood", "synthetic_grf"), "_identify"),
     **dict.fromkeys(("GrfCurve", "PendulumCurve", "read_grf_csv", "read_pendulum_csv"), "_io"),
-    **dict.fromkeys(("METRIC_KEYS", "Metrics", "metrics"), "_metrics"),
+    **dict.fromkeys(("METRIC_KEYS", "metrics"), "_metrics"),
     **dict.fromkeys(("STATE_NAMES", "total_energy", "touchdown_state", "vector_field"), "_model"),
     **dict.fromkeys(("PARAMETERS",), "_names"),
     **dict.fromkeys(("GRAVITY", "Body", "Shoe", "replace"), "_params"),
@@ -48,7 +48,7 @@ _EXPORTS = {
                     "_sensitivity"),
     **dict.fromkeys(("STATUS", "Run", "SolveError", "simulate"), "_simulate"),
     **dict.fromkeys(("Stance", "Stances", "stances"), "_stances"),
-    **dict.fromkeys(("BatchResult", "SweepResult"), "_results"),
+    **dict.fromkeys(("BatchResult", "Metrics", "SweepResult"), "_results"),
     **dict.fromkeys(("simulate_batch", "sweep"), "_sweep"),
 }
 __all__ = sorted(_EXPORTS)

@@ -56,16 +56,11 @@ from ._metrics import (
     _take_off_in,
 )
 from ._model import ground_force, vector_field
+from ._names import MAX_RECORD_ROWS as MAX_RECORD_ROWS  # the record of the rise (sizes in _names)
+from ._names import RECORD_ROWS as RECORD_ROWS
 from ._params import Body, Shoe, unchecked
 from ._simulate import INITIAL_STEP, Run
 from ._solver import Tsit5
-
-#: Rows of the record of the rise to the impact peak: touchdown, then one row per loop iteration (a
-#: rejected step repeats its sample) until the impact peak of every member of a device is past. A
-#: member still rising when it is full is rerun with a 4x longer record.
-RECORD_ROWS = 64
-#: The longest record a rerun uses (a rise longer still is reported as status 2).
-MAX_RECORD_ROWS = 4096
 
 #: rtol factor of the rise to the impact peak (until it is found, or 50 ms): the maximum loading
 #: rate is dF/dt near the x^d singularity of touchdown, more sensitive to the state's error than any

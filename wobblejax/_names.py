@@ -9,6 +9,14 @@ from __future__ import annotations
 import math
 
 GRAVITY = 9.81  # m/s^2, "g is the gravity constant" (section 2)
+IMPACT_WINDOW = 0.050  # s: the impact peak lies in the first 50 ms of contact (section 1)
+
+#: Rows of the batch integrator's record of the rise to the impact peak (``_batch``): touchdown, then
+#: one row per loop iteration (a rejected step repeats its sample) until the impact peak of every
+#: member of a device is past. A member still rising when it is full is rerun with a 4x longer record.
+RECORD_ROWS = 64
+#: The longest record a rerun uses (a rise longer still is reported as status 2).
+MAX_RECORD_ROWS = 4096
 
 #: Per-run status codes (``run.status``) of every solve (simulate, the batch, the pendulum); 0 is success.
 STATUS = {0: "ok", 1: "invalid input", 2: "maximum number of solver steps reached", 3: "solver failed"}
@@ -115,3 +123,20 @@ DEFAULT_RTOL = 1e-7
 DEFAULT_ATOL = 1e-10
 DEFAULT_MAX_STEPS = 20_000
 MAX_SAVES = 10_000_000
+
+
+def save_count(t1, save_dt) -> int:
+    """How many save times ``t1`` s at ``save_dt`` s makes (both ends included); a one-line ValueError
+    for a t1 or save_dt that is not a finite positive number, or for more than MAX_SAVES samples."""
+    try:
+        t1, save_dt = float(t1), float(save_dt)
+    except TypeError:
+        raise ValueError("t1 and save_dt must be concrete numbers (they set the output shape)") from None
+    if not (math.isfinite(t1) and t1 > 0):
+        raise ValueError(f"t1 must be finite and > 0 s, got {t1!r}")
+    if not (math.isfinite(save_dt) and 0 < save_dt <= t1):
+        raise ValueError(f"save_dt must be finite and in (0, t1] s, got {save_dt!r}")
+    if t1 / save_dt >= MAX_SAVES:  # refused from the arithmetic, before anything is allocated
+        raise ValueError(f"t1 = {t1:g} s at save_dt = {save_dt:g} s is {t1 / save_dt:.3g} samples; at most "
+                         f"{MAX_SAVES:.0e} (at 0.1 ms: t1 <= {MAX_SAVES * DEFAULT_SAVE_DT:g} s)")  # fmt: skip
+    return int(round(t1 / save_dt)) + 1

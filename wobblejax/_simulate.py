@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 
 import diffrax
 import equinox as eqx
@@ -47,6 +46,7 @@ from ._names import DEFAULT_SAVE_DT as DEFAULT_SAVE_DT  # noqa: E402  (s, 0.1 ms
 
 #: Most saved samples of one run: 1e7 states are 640 MB (t1 up to 1000 s at 0.1 ms).
 from ._names import MAX_SAVES as MAX_SAVES  # noqa: E402
+from ._names import save_count as save_count  # noqa: E402  (validates t1 and save_dt)
 
 #: First solver step (s). At touchdown the contact law's x^d (d < 1) has an unbounded derivative,
 #: and the error estimate of a longer first step understates its error (it grows like the step's
@@ -93,21 +93,6 @@ class Run(eqx.Module):
     @property
     def ok(self) -> jax.Array:
         return self.status == 0
-
-
-def save_count(t1, save_dt) -> int:
-    try:
-        t1, save_dt = float(t1), float(save_dt)
-    except TypeError:
-        raise ValueError("t1 and save_dt must be concrete numbers (they set the output shape)") from None
-    if not (math.isfinite(t1) and t1 > 0):
-        raise ValueError(f"t1 must be finite and > 0 s, got {t1!r}")
-    if not (math.isfinite(save_dt) and 0 < save_dt <= t1):
-        raise ValueError(f"save_dt must be finite and in (0, t1] s, got {save_dt!r}")
-    if t1 / save_dt >= MAX_SAVES:  # refused from the arithmetic, before anything is allocated
-        raise ValueError(f"t1 = {t1:g} s at save_dt = {save_dt:g} s is {t1 / save_dt:.3g} samples; at most "
-                         f"{MAX_SAVES:.0e} (at 0.1 ms: t1 <= {MAX_SAVES * DEFAULT_SAVE_DT:g} s)")  # fmt: skip
-    return int(round(t1 / save_dt)) + 1
 
 
 def check_scalar(name, value, unit, *, positive=False, nonnegative=False):

@@ -13,30 +13,31 @@ order, on every process. Their classes (``_results``), the on-disk store behind 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
-import diffrax
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._batch import MAX_RECORD_ROWS, RECORD_ROWS
-from ._metrics import IMPACT_WINDOW, METRIC_KEYS, run_metrics
 from ._model import touchdown_state
-from ._names import GRID_NAMES, RATIOS
-from ._params import Body, Shoe, split_mass, to_columns, unchecked
-from ._processes import barrier
-from ._progress import chunk_bar
-from ._results import FLAG_NAMES, BatchResult, SweepResult
-from ._simulate import (
+from ._names import (
     DEFAULT_ATOL,
     DEFAULT_MAX_STEPS,
     DEFAULT_RTOL,
     DEFAULT_SAVE_DT,
-    _solve,
-    fine_count,
+    GRID_NAMES,
+    IMPACT_WINDOW,
+    MAX_RECORD_ROWS,
+    METRIC_KEYS,
+    RATIOS,
+    RECORD_ROWS,
+    save_count,
 )
+from ._params import Body, Shoe, split_mass, to_columns, unchecked
+from ._processes import barrier
+from ._progress import chunk_bar
+from ._results import FLAG_NAMES, BatchResult, SweepResult
 from ._store import ChunkStore, fingerprint
 
 #: rtol of the batch path at the solver's steps (``save_dt=None``; on a save grid, simulate's
@@ -70,8 +71,6 @@ FINE_UNTIL = IMPACT_WINDOW
 
 def save_times(t1: float, save_dt: float) -> np.ndarray:
     """Save times of the batch path's grid mode (s): FINE_DT apart until FINE_UNTIL, then save_dt apart."""
-    from ._simulate import save_count
-
     save_count(t1, save_dt)  # validates
     if save_dt <= FINE_DT or t1 <= FINE_UNTIL + save_dt:
         return np.linspace(0.0, t1, save_count(t1, min(save_dt, FINE_DT)))
@@ -80,25 +79,38 @@ def save_times(t1: float, save_dt: float) -> np.ndarray:
     return np.concatenate([fine, coarse])
 
 
-@eqx.filter_jit
-@eqx.debug.assert_max_traces(max_traces=None)  # counts its traces: eqx.debug.get_num_traces(_chunk)
-def _chunk(members, area, rtol, atol, *, t1: float, save_dt: float, max_steps: int):
-    # Save at the solver's steps, or at save times that are a constant of the compiled program.
-    ts = None if save_dt is None else save_times(t1, save_dt)
+@functools.cache
+def _grid_chunk():
+    """The compiled chunk of the grid mode (``save_dt`` given): ``simulate`` + metrics of every member,
+    vmapped, one jit. Built on first use: it needs diffrax and equinox, which the batch integrator's
+    path (every default batch and sweep) does not import."""
+    import diffrax
+    import equinox as eqx
 
-    def one(values):
-        body, shoe = unchecked(values)  # bad values reach simulate's in-jit check: status 1, not an exception
-        # The one solve path of simulate (throw=False), saving at the batch save times.
-        # v0 < 0 (moving up at "touchdown") is invalid input, as in simulate: NaN makes it status 1.
-        y0 = jnp.where(values["v0"] >= 0, touchdown_state(values["v0"]), jnp.nan)
-        run = _solve(
-            body, shoe, y0, area, t1, rtol, atol, n_save=2 if ts is None else len(ts),
-            max_steps=max_steps, adjoint=diffrax.RecursiveCheckpointAdjoint(), ts=ts,
-            save_steps=ts is None, n_fine=0 if ts is None else fine_count(t1),
-        )  # fmt: skip
-        return run_metrics(run, polish=ts is None), run.status, run.num_steps
+    from ._metrics import run_metrics
+    from ._simulate import _solve, fine_count
 
-    return jax.vmap(one)(members)
+    @eqx.filter_jit
+    @eqx.debug.assert_max_traces(max_traces=None)  # counts its traces: eqx.debug.get_num_traces(chunk)
+    def chunk(members, area, rtol, atol, *, t1: float, save_dt: float, max_steps: int):
+        # Save at the solver's steps, or at save times that are a constant of the compiled program.
+        ts = None if save_dt is None else save_times(t1, save_dt)
+
+        def one(values):
+            body, shoe = unchecked(values)  # bad values reach simulate's in-jit check: status 1, not an exception
+            # The one solve path of simulate (throw=False), saving at the batch save times.
+            # v0 < 0 (moving up at "touchdown") is invalid input, as in simulate: NaN makes it status 1.
+            y0 = jnp.where(values["v0"] >= 0, touchdown_state(values["v0"]), jnp.nan)
+            run = _solve(
+                body, shoe, y0, area, t1, rtol, atol, n_save=2 if ts is None else len(ts),
+                max_steps=max_steps, adjoint=diffrax.RecursiveCheckpointAdjoint(), ts=ts,
+                save_steps=ts is None, n_fine=0 if ts is None else fine_count(t1),
+            )  # fmt: skip
+            return run_metrics(run, polish=ts is None), run.status, run.num_steps
+
+        return jax.vmap(one)(members)
+
+    return chunk
 
 
 def _mesh(devices=None):
@@ -123,7 +135,7 @@ def _compute_chunk(
 
         tree = batch(mesh, settings.t1, rows, global_in, *scalars, jnp.int32(settings.max_steps))
     else:
-        m, status, steps = _chunk(global_in, *scalars, t1=settings.t1, save_dt=settings.save_dt,
+        m, status, steps = _grid_chunk()(global_in, *scalars, t1=settings.t1, save_dt=settings.save_dt,
                                   max_steps=settings.max_steps)  # fmt: skip
         tree = {**{name: getattr(m, name) for name in METRIC_KEYS}, **{n: getattr(m, n) for n in FLAG_NAMES}}
         tree.update(status=status, num_steps=steps, short=jnp.zeros_like(status, bool))
@@ -294,8 +306,6 @@ class BatchSettings:
 
     @classmethod
     def checked(cls, t1, area, save_dt, rtol, atol, max_steps) -> BatchSettings:
-        from ._simulate import save_count
-
         save_count(t1, t1 if save_dt is None else save_dt)  # validates t1 and save_dt with simulate's messages
         retry_max_steps = 0  # a max_steps given by the user is the limit
         if max_steps is None:

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._metrics import Metrics, metrics
-from .._simulate import Run
 from . import colormap, subplots
+
+if TYPE_CHECKING:  # the metrics and the solve are imported where a GRF is drawn (a sweep's figure needs neither)
+    from .._results import Metrics
+    from .._simulate import Run
 
 #: Legend labels of the peak markers (▼, ● in ``plot_grf``): the key sits in the legend, not over a curve.
 IMPACT_KEY, ACTIVE_KEY = "impact peak", "active peak"
@@ -31,6 +34,8 @@ def plot_grf(
     ``points``: ``(t s, F N, label)`` reference values (e.g. the paper's) drawn as black stars.
     Returns the figure."""
     from matplotlib.lines import Line2D
+
+    from .._metrics import metrics
 
     fig = ax.figure if ax is not None else subplots(figsize=(7, 4.2), layout="constrained")[1].figure
     ax = ax or fig.axes[0]
@@ -78,6 +83,8 @@ def _mark(ax, m: Metrics, color) -> None:
 def loading_end(run: Run, m: Metrics | None = None) -> int:
     """Index of the last sample of the loading phase (Fig. 2b): the active peak, the GRF's maximum
     after the impact; without one, the lowest point of m3."""
+    from .._metrics import metrics
+
     m = metrics(run) if m is None else m
     ts = np.asarray(run.ts)
     if bool(m.has_active_peak):
@@ -89,6 +96,8 @@ def plot_grf_displacement(run: Run, *, mass_index: int = 2, title: str = "", ax=
     """GRF (N) against the downward displacement (mm) of one mass (default m3, Fig. 2b), over the
     loading phase (touchdown to the active peak, :func:`loading_end`), peaks marked as in
     :func:`plot_grf`."""
+    from .._metrics import metrics
+
     fig = ax.figure if ax is not None else subplots(figsize=(6.4, 4.4), layout="constrained")[1].figure
     ax = ax or fig.axes[0]
     m = metrics(run)

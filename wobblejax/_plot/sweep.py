@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._metrics import METRIC_KEYS
 from .._names import GRID_UNITS as UNITS
-from .._simulate import simulate
+from .._names import METRIC_KEYS
 from .._sweep import member_model
 from . import colormap, subplots
 from .grf import describe_model, plot_grf, wrap
@@ -31,6 +30,8 @@ def plot_sweep(result, *, kind: str = "metrics", metrics=("impact_peak", "active
     label = axis_label(first)
     model = describe_model(result.body, result.shoe) + ("" if "v0" in names else f", v0 = {result.v0:g} m/s")
     if kind == "grf":
+        from .._simulate import simulate
+
         values = result.grid[first]
         pick = np.unique(np.linspace(0, len(values) - 1, min(max_curves, len(values))).round().astype(int))
         runs, labels = [], []
