@@ -238,3 +238,15 @@ def test_stances_json_carries_inputs_and_units(capsys):
     assert out["inputs"]["rate"] == 300 and out["inputs"]["units"]["rate"] == "Hz" and out["inputs"]["mass"] == 69
     assert out["inputs"]["threshold"] == 20.0 and out["inputs"]["version"]
     assert out["units"]["impact_peak_N"] == "N" and out["units"]["max_loading_rate_N_per_s"] == "N/s"
+
+
+@pytest.mark.slow
+def test_the_console_script_flushes_its_whole_output_before_it_ends(tmp_path):
+    """The console script ends with ``os._exit`` (no teardown of JAX's programs): its stdout, piped,
+    still arrives whole, with the command's exit code, and its figure is on disk."""
+    done = subprocess.run([sys.executable, "-m", "wobblejax.cli", "simulate", "--t1", "0.05", "--json", "--plot",
+                           str(tmp_path / "g.png")], capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    out = json.loads(done.stdout)
+    assert out["impact_peak_N"] > 0 and out["inputs"]["t1"] == 0.05
+    assert (tmp_path / "g.png").stat().st_size > 10_000
