@@ -215,9 +215,10 @@ def test_csv_round_trip(tmp_path):
 def test_one_compile_per_shape_and_padded_last_chunk():
     shoe = wj.Shoe.hard()
     wj.sweep(wj.Body(), shoe, v0=np.linspace(0.3, 1.0, 5), chunk_size=4, save_dt=1e-4)
-    before = eqx.debug.get_num_traces(_sweep._grid_chunk())
+    chunk = _sweep._grid_chunk()
+    before = eqx.debug.get_num_traces(chunk)
     res = wj.sweep(wj.Body(c1=250.0), wj.Shoe.soft(), k3=np.linspace(8e3, 12e3, 7), chunk_size=4, save_dt=1e-4)
-    assert eqx.debug.get_num_traces(_sweep._grid_chunk()) == before, "a sweep with the same chunk shape must not retrace"
+    assert eqx.debug.get_num_traces(chunk) == before, "a sweep with the same chunk shape must not retrace"
     assert res.chunks_computed == 2 and res.status.shape == (7,)
     m, _ = _single(wj.Body(c1=250.0, k3=12e3), wj.Shoe.soft(), 0.6)
     np.testing.assert_allclose(res.metrics.active_peak[-1], m.active_peak, rtol=1e-12)  # the padded chunk

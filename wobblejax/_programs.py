@@ -47,8 +47,8 @@ log = logging.getLogger(__name__)
 #: ``unstored`` (a program with host callbacks: run under a plain jit, not stored).
 EVENTS: dict[str, list[str]] = {"traced": [], "loaded": [], "damaged": [], "unstored": []}
 #: Seconds per step, per program name, in this process: ``read`` (read the stored entry and load its
-#: executable), ``compile`` (trace, lower and compile the Python program, or find its compile in
-#: JAX's cache), ``first_call`` (run it once).
+#: executable), ``compile`` (trace, lower and compile the Python program: always a fresh compile, see
+#: ``_compile``), ``first_call`` (run it once).
 TIMINGS: dict[str, dict[str, float]] = {}
 
 _CALLABLES: dict[str, Callable] = {}  # key -> the compiled program (this process)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-
 import diffrax
 import equinox as eqx
 import jax
