@@ -327,6 +327,17 @@ per member on one core at rtol 1e-6: XLA's batched arithmetic is not the limit; 
    members in ~425 ms where one process with two devices took 500-630 ms: the in-process sharding leaves
    20-30% of two cores unused.
 
+21. **The loop's layout: a struct of arrays against a loop over scalars, vmapped** (issue 11, 2026-12-20;
+   `python benchmarks/ab_loop_layout.py`, kept). The issue asks to measure both: the package's `_batch._loop`
+   on `(B,)` leaves against the same `_loop` on one member's `(1,)` leaves under `jax.vmap` (XLA batches the
+   while-loop itself: a per-member iteration count, the record written by a scatter). The loop only, one XLA
+   device, hard-shoe members at v0 0.2-1.2 m/s, interleaved, best of 5, quiet machine (load 0.4-0.9): per
+   CPU-second of the process the loop over scalars ran at **0.86x, 0.93x and 0.86x** the struct of arrays
+   for 2,048, 8,192 and 16,384 members (by wall time 0.81x, 1.19x and 1.10x: the vmapped loop spreads more of
+   its kernels over the second core of the one device); every output bitwise equal. An earlier sitting the
+   same morning gave 1.08x, 0.99x and 0.94x per CPU-second. **Kept: the struct of arrays** (the same speed
+   within the noise, and its record is a slice, not a scatter).
+
 **Against the goals**: the verdict under the throughput table is computed from this run. Where the time goes
 now (note 20, one core, 2048 members): the loop ~155-175 ms (~850 ns a member-step at ~92 iterations a member,
 against ~640 ns for the bare struct-of-arrays prototype of the issue at ~82), the refinement ~40-55 ms, of which the
