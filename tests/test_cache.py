@@ -1,5 +1,5 @@
-"""Compiled programs are kept across processes: the stored programs of ``_programs`` (no tracing in a
-second process) on top of JAX's persistent compilation cache (no compiling)."""
+"""Compiled programs are kept across processes: the stored executables of ``_programs`` (no tracing,
+lowering or compiling in a second process), beside JAX's persistent compilation cache for the rest."""
 
 import json
 import os
@@ -72,7 +72,7 @@ print(json.dumps({"peaks": peaks, "unstored": _programs.EVENTS["unstored"],
 @pytest.mark.slow
 def test_equinox_imported_first_still_simulates_with_one_warning(tmp_path):
     """A user who imports equinox (or diffrax, optimistix) before wobblejax gets programs with host
-    callbacks, which ``jax.export`` cannot store: they run under a plain jit, with one warning that
+    callbacks, which a stored executable cannot carry: they run under a plain jit, with one warning that
     says why and how to keep the compile, and give the numbers of a normal process."""
     import reference as ref
 
