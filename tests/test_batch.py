@@ -129,6 +129,20 @@ def test_one_compile_for_a_chunk_shape():
     assert res.chunks_computed == 2 and np.all(res.status == 0) and np.all(first.status == 0)
 
 
+
+def test_chunks_started_ahead_land_in_member_order():
+    """The batch starts chunk k+1 before it reads chunk k (JAX's asynchronous dispatch): every member
+    gets what its chunk gives in a call of its own, in member order."""
+    v0, k1 = np.linspace(0.2, 1.2, 3 * CHUNK), np.linspace(4e3, 8e3, 3 * CHUNK)
+    res = wj.simulate_batch(wj.Body(k1=k1), wj.Shoe.hard(), v0, chunk_size=CHUNK)
+    assert res.chunks_computed == 3
+    for start in range(0, 3 * CHUNK, CHUNK):
+        part = slice(start, start + CHUNK)
+        alone = wj.simulate_batch(wj.Body(k1=k1[part]), wj.Shoe.hard(), v0[part], chunk_size=CHUNK)
+        np.testing.assert_array_equal(res.num_steps[part], alone.num_steps)
+        for name in FIELDS:
+            np.testing.assert_array_equal(getattr(res.metrics, name)[part], getattr(alone.metrics, name), err_msg=name)
+
 _SHARDED = """
 import os
 os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"

@@ -55,3 +55,28 @@ def test_vectorised():
     x = jnp.linspace(-0.001, 0.005, 7)
     f = wj.contact_force(x, jnp.full_like(x, 0.5), HARD, 2.0)
     assert f.shape == (7,) and np.all(np.asarray(f)[:2] == 0) and np.all(np.diff(np.asarray(f)[1:]) > 0)
+
+
+def test_log_positive_is_within_two_ulp_of_numpy():
+    """The contact law's logarithm (``_log.log_positive``, bit arithmetic and a series) against numpy's
+    over the whole range of normal float64 numbers (XLA's CPU code flushes subnormals to 0), near 1,
+    and at the deformations and speeds of a run."""
+    from wobblejax._log import log_positive
+
+    rng = np.random.default_rng(3)
+    x = np.concatenate([
+        10.0 ** rng.uniform(-307, 308, 100_000), rng.uniform(0.5, 2.0, 100_000), 1 + rng.uniform(-1e-6, 1e-6, 20_000),
+        10.0 ** rng.uniform(-9, 1, 100_000), np.array([2.0**-1022, 1.0, 2.0, np.sqrt(2.0), 1.7976931348623157e308]),
+    ])  # fmt: skip
+    got, want = np.asarray(jax.jit(log_positive)(x)), np.log(x)
+    ulp = np.abs(got - want) / np.spacing(np.maximum(np.abs(want), np.finfo(float).tiny))
+    assert ulp.max() <= 2.0, x[np.argmax(ulp)]
+    assert got[x == 1.0][0] == 0.0
+
+
+def test_log_positive_derivatives_are_those_of_log():
+    from wobblejax._log import log_positive
+
+    for x in (1e-7, 0.37, 1.0, 3.5e4):
+        assert float(jax.grad(log_positive)(x)) == pytest.approx(1 / x, rel=1e-15)
+        assert float(jax.grad(jax.grad(log_positive))(x)) == pytest.approx(-1 / x**2, rel=1e-15)

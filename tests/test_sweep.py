@@ -287,11 +287,11 @@ _CHILD = textwrap.dedent(
     from wobblejax import _sweep
     from wobblejax._config import enable_compilation_cache
     enable_compilation_cache()
-    inner = _sweep._compute_chunk
+    inner = _sweep._finish_chunk
     def slow(*a, **k):  # make each chunk slow enough to be killed half way
         time.sleep(0.4)
         return inner(*a, **k)
-    _sweep._compute_chunk = slow
+    _sweep._finish_chunk = slow
     wj.sweep(wj.Body(), wj.Shoe.hard(), v0=np.linspace(0.2, 1.2, 32), chunk_size=4, out=sys.argv[1], progress=False)
     """
 )

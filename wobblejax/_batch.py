@@ -42,6 +42,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._contact import contact_force
+from ._log import log_positive
 from ._metrics import (
     IMPACT_WINDOW,
     LOADING_BAND,
@@ -102,6 +103,13 @@ def _where(mask, new, old):
     return jax.tree_util.tree_map(lambda a, b: jnp.where(mask, a, b), new, old)
 
 
+def _found(mask, new, old):
+    """``_where(mask, new, old)`` for a feature's bracket, computed only in an iteration where some
+    member found it: a feature is found once or a few times a member, and selecting its 11 rows in
+    every iteration was ~30% of the loop (benchmarks/RESULTS.md, note 22)."""
+    return jax.lax.cond(jnp.any(mask), lambda: _where(mask, new, old), lambda: old)
+
+
 @eqx.debug.assert_max_traces(max_traces=None)  # counts its traces: eqx.debug.get_num_traces(_loop)
 def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
     """Integrate a (local) batch from touchdown to t1 (s); returns the outputs of ``OUTPUTS``."""
@@ -152,8 +160,10 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
         keep = err < 1
         failed = go & jnp.isnan(err)  # a NaN state or error estimate: the solver failed (status 3)
         accept = go & keep & ~failed
+        # (1 / err)^(icoeff / order) as an exp and a log: XLA's CPU pow cost ~7% of the loop (note 22);
+        # err = 0 and inf give factors beyond the clip, as with pow.
         factor = jnp.clip(
-            _CONTROLLER.safety * (1 / err) ** (_CONTROLLER.icoeff / _ERROR_ORDER),
+            _CONTROLLER.safety * jnp.exp(-(_CONTROLLER.icoeff / _ERROR_ORDER) * log_positive(err)),
             min=jnp.where(keep, 1.0, _CONTROLLER.factormin),
             max=jnp.where(keep, _CONTROLLER.factormax, _CONTROLLER.safety),
         )
@@ -190,8 +200,8 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
             f=f_new, df=df_new, steps=c["steps"] + go, accepted=c["accepted"] + accept,
             status=jnp.where(failed, 3, c["status"]), record=record, short=short, imp=imp,
             minimum=min_before | new_min, act=jnp.where(better, f_peak, c["act"]),
-            off=(c["off"] | new_off) & ~new_imp, imp_at=_where(new_imp, here, c["imp_at"]),
-            act_at=_where(better, here, c["act_at"]), off_at=_where(new_off, here, c["off_at"]),
+            off=(c["off"] | new_off) & ~new_imp, imp_at=_found(new_imp, here, c["imp_at"]),
+            act_at=_found(better, here, c["act_at"]), off_at=_found(new_off, here, c["off_at"]),
         )  # fmt: skip
 
     c = jax.lax.while_loop(lambda c: jnp.any(running(c)), body_fn, carry)

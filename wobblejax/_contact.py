@@ -5,6 +5,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from ._log import log_positive
 from ._params import Shoe
 
 
@@ -14,9 +15,10 @@ def _safe_log(x: jax.Array) -> tuple[jax.Array, jax.Array]:
     Powers are written ``exp(p log x)`` so that ``x^b``, ``x^d`` and ``|v|^e`` share two logarithms,
     and so that their derivatives (``p x^p / x``) reuse the same exponentials: the contact law is
     most of the arithmetic of a solve step (measured: 3 ``pow`` calls cost ~4x one log and two exps).
+    The logarithm is ``_log.log_positive`` (within 2 ulp of ``jnp.log``, ~4x faster on the CPU).
     """
     positive = x > 0
-    return positive, jnp.log(jnp.where(positive, x, 1.0))
+    return positive, log_positive(jnp.where(positive, x, 1.0))
 
 
 def contact_force(x: jax.Array, v: jax.Array, shoe: Shoe, area: jax.Array) -> jax.Array:

@@ -183,24 +183,27 @@ def _store(path: Path, data: bytes) -> None:
         warnings.warn(f"cannot store the compiled program in {path.parent}: {err}", stacklevel=3)
 
 
-def run(name: str, build: Callable[[], Callable], args, **static):
+def run(name: str, build: Callable[[], Callable], args, *, wait: bool = True, **static):
     """Call program ``name`` on ``args`` (arrays, or dicts and tuples of them: numbers and numpy
     arrays, or jax arrays placed on the devices); ``build()`` returns its function (of ``args``,
     returning a dict or tuple of arrays), built only if the program is not stored yet.
 
     ``static`` are the values ``build`` closes over (they are part of the key). Returns the outputs
-    as numpy arrays, in the function's structure. Without a store (``WOBBLEJAX_PROGRAM_CACHE=0``) it
-    is a plain ``jit`` of ``build()``; under ``jax.distributed`` too, returning its global jax arrays.
+    as numpy arrays, in the function's structure; ``wait=False``: as the jax arrays of a call that
+    may still be running (JAX's asynchronous dispatch; the caller reads them when it needs them).
+    Without a store (``WOBBLEJAX_PROGRAM_CACHE=0``) it is a plain ``jit`` of ``build()``; under
+    ``jax.distributed`` too, returning its global jax arrays.
     """
+    done = (lambda out: jax.tree_util.tree_map(np.asarray, out)) if wait else (lambda out: out)
     args = jax.tree_util.tree_map(lambda a: a if isinstance(a, jax.Array) else np.asarray(a), tuple(args))
     if jax.process_count() > 1:  # global arrays, over other processes' devices too: the caller gathers
         return jax.jit(build())(*args)
     if not enabled():
-        return jax.tree_util.tree_map(np.asarray, jax.jit(build())(*args))
+        return done(jax.jit(build())(*args))
     key = f"{name}-{_key(name, static, args)}"
     call = _CALLABLES.get(key)
     if call is not None:
-        return jax.tree_util.tree_map(np.asarray, call(*args))
+        return done(call(*args))
     path = folder() / f"{key}.jaxexe"
     times = TIMINGS.setdefault(name, {})
     clock = time.perf_counter()
@@ -238,7 +241,7 @@ def run(name: str, build: Callable[[], Callable], args, **static):
         out = jax.block_until_ready(call(*args))
         times["first_call"] = time.perf_counter() - clock
     _CALLABLES[key] = call
-    return jax.tree_util.tree_map(np.asarray, out)
+    return done(out)
 
 
 def _compile(program: Callable, label: str, args):
@@ -371,7 +374,8 @@ def jacobian_forward(body, shoe, v0, area, rtol, atol, names, t1, save_dt, max_s
 
 def batch(mesh, t1: float, rows: int, members: dict, area, rtol, atol, max_steps):
     """``_batch.compiled(mesh, t1, rows)(members, area, rtol, atol, max_steps)`` as a stored program
-    (``members`` sharded over the mesh's devices, as ``_sweep._compute_chunk`` places them)."""
+    (``members`` sharded over the mesh's devices, as ``_sweep._launch_chunk`` places them); returns
+    its jax arrays without waiting for them (the sweep starts the next chunk meanwhile)."""
 
     def build():
         from ._batch import compiled
@@ -379,7 +383,7 @@ def batch(mesh, t1: float, rows: int, members: dict, area, rtol, atol, max_steps
         return compiled(mesh, t1, rows)
 
     devices = [int(d.id) for d in mesh.devices.flat]
-    return run("batch", build, (members, area, rtol, atol, max_steps), t1=float(t1), rows=int(rows),
+    return run("batch", build, (members, area, rtol, atol, max_steps), wait=False, t1=float(t1), rows=int(rows),
                mesh=(mesh.axis_names, mesh.devices.shape, devices))  # fmt: skip
 
 

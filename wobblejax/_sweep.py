@@ -121,7 +121,14 @@ def _mesh(devices=None):
 def _compute_chunk(
     members: dict[str, np.ndarray], settings: BatchSettings, mesh, rows: int = RECORD_ROWS
 ) -> dict[str, np.ndarray]:
-    """Run one padded chunk sharded over the mesh; return numpy arrays (on every process).
+    """Run one padded chunk sharded over the mesh; return numpy arrays (on every process)."""
+    return _finish_chunk(_launch_chunk(members, settings, mesh, rows), members, settings, mesh, rows)
+
+
+def _launch_chunk(members: dict[str, np.ndarray], settings: BatchSettings, mesh, rows: int = RECORD_ROWS) -> dict:
+    """Start one padded chunk sharded over the mesh; returns its outputs as jax arrays, which may
+    still be computing (JAX dispatches asynchronously: ``_run_members`` starts the next chunk before
+    it reads this one, so that no device waits for the host or for another device between chunks).
 
     At the solver's steps (``save_dt=None``) the chunk runs in the batch integrator (``_batch``),
     each device its own loop on its block of members; on a save grid, in ``simulate`` vmapped."""
@@ -139,6 +146,12 @@ def _compute_chunk(
                                   max_steps=settings.max_steps)  # fmt: skip
         tree = {**{name: getattr(m, name) for name in METRIC_KEYS}, **{n: getattr(m, n) for n in FLAG_NAMES}}
         tree.update(status=status, num_steps=steps, short=jnp.zeros_like(status, bool))
+    return tree
+
+
+def _finish_chunk(tree: dict, members: dict[str, np.ndarray], settings: BatchSettings, mesh, rows: int) -> dict:
+    """The numpy outputs of a launched chunk (on every process), with the members that outgrew the
+    step limit or the record of the rise run again."""
     if jax.process_count() > 1:
         from jax.experimental import multihost_utils
 
@@ -262,6 +275,21 @@ def _run_members(members, settings, *, chunk_size, progress, out, resume, device
             store.close()
         raise
     bar = chunk_bar(n_chunks, progress, desc)
+    parts: dict[int, dict] = {}
+    running: list[tuple] = []  # the chunk launched and not yet read: (k, its members, its outputs)
+
+    def finish():
+        nonlocal computed
+        k, chunk, launched = running.pop(0)
+        start, stop = bounds[k]
+        outputs = _finish_chunk(launched, chunk, settings, mesh, RECORD_ROWS)
+        parts[k] = {key: v[: stop - start] for key, v in outputs.items()}
+        if store is not None:
+            store.save(k, start, stop, parts[k])
+        computed += 1
+        if bar is not None:
+            bar.update(1)
+
     try:
         for k, (start, stop) in enumerate(bounds):
             part = stored.pop(k, None)
@@ -271,16 +299,19 @@ def _run_members(members, settings, *, chunk_size, progress, out, resume, device
                 pad = chunk_size - (stop - start)
                 chunk = {key: np.concatenate([v[start:stop], np.repeat(v[stop - 1 : stop], pad)])
                          for key, v in members.items()}  # fmt: skip
-                part = {key: v[: stop - start] for key, v in _compute_chunk(chunk, settings, mesh).items()}
-                if store is not None:
-                    store.save(k, start, stop, part)
-                computed += 1
+                running.append((k, chunk, _launch_chunk(chunk, settings, mesh)))
+                if len(running) > 1:  # read the previous chunk while this one computes
+                    finish()
             else:
+                parts[k] = part
                 loaded += 1
-            for key, v in part.items():
+                if bar is not None:
+                    bar.update(1)
+        while running:
+            finish()
+        for k in range(n_chunks):
+            for key, v in parts.pop(k).items():
                 columns.setdefault(key, []).append(v)
-            if bar is not None:
-                bar.update(1)
     finally:
         if bar is not None:
             bar.close()
