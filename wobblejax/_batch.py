@@ -53,7 +53,6 @@ from ._metrics import (
     _polish_maxima_in,
     _refine_max,
     _series,
-    _step,
     _take_off_in,
 )
 from ._model import ground_force, vector_field
@@ -194,7 +193,10 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
         short = c["short"] | (go & rising & (c["it"] + 1 >= rows))
         t_new, y_new, f_new, df_new = (jnp.where(accept, a, b) for a, b in ((t_next, t), (y1, y0), (f1, f0), (df1, df0)))
         row = jnp.concatenate([jnp.stack([t_new, f_new, df_new]), y_new])
-        record = jax.lax.dynamic_update_slice(c["record"], row[None], (jnp.minimum(c["it"] + 1, rows), jnp.int32(0), jnp.int32(0)))
+        at = (jnp.minimum(c["it"] + 1, rows), jnp.int32(0), jnp.int32(0))
+        # Written while some member still rises (no row after a member's impact peak is read).
+        record = jax.lax.cond(jnp.any(go & rising), lambda: jax.lax.dynamic_update_slice(c["record"], row[None], at),
+                              lambda: c["record"])  # fmt: skip
         return dict(
             it=c["it"] + 1, t=t_new, t_next=jnp.where(go, end, t_next), y=y_new, k=_where(accept, k1, k0),
             f=f_new, df=df_new, steps=c["steps"] + go, accepted=c["accepted"] + accept,
@@ -227,6 +229,15 @@ NEWTON_ITERATIONS = 4
 NEWTON_TOL = 1e-8
 
 
+def _steps_to(t0, y0, t, body, shoe, area):
+    """The states (P, 8) at times t (P,) (s), each one Tsit5 step from its state y0 (P, 8) at t0 (P,):
+    the metrics' ``_step`` of every member at once, computed as the loop steps (the batch along the
+    last axis; vmapped over members, the same step ran ~2.5x slower: note 22)."""
+    args = (body, shoe, area)
+    y = y0.T
+    return Tsit5().step(_TERM, t0, t, y, args, vector_field(0.0, y, args), False)[0].T
+
+
 def _member_run(t0, y0, body, shoe, area):
     """A one-sample Run of one member: the model the metrics' searches step in."""
     return _run(t0[None], y0[None], body, shoe, area)
@@ -250,11 +261,10 @@ def _maxima(t0, h, y0, t_est, body, shoe, area):
     changes sign from + to - within ``NEWTON_TOL`` of the step around it)."""
 
     def evaluate(tau):
-        def one(t0, y0, tau, body, shoe):
-            run = _member_run(t0, y0, body, shoe, area)
-            return _series(run, 3)(_step(run, t0, y0, t0 + tau))
+        def one(y, body, shoe):
+            return _series(_member_run(jnp.zeros(()), y, body, shoe, area), 3)(y)
 
-        return jax.vmap(one)(t0, y0, tau, body, shoe)
+        return jax.vmap(one)(_steps_to(t0, y0, t0 + tau, body, shoe, area), body, shoe)
 
     def iteration(_, c):
         tau, lo, hi = c
