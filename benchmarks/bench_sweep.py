@@ -460,8 +460,11 @@ ARITHMETIC = {"add", "sub", "mul", "div", "max", "min", "neg", "abs", "sqrt", "i
 
 def step_op_counts():
     """(exps, logs, other arithmetic) of one loop iteration's numerics per member: the Tsit5 step (six
-    new vector-field evaluations), the error norm and the controller's power, counted in its jaxpr."""
+    new vector-field evaluations), the error norm and the controller's power (an exp and a log, as the
+    loop takes it), counted in its jaxpr; a call of the package's logarithm (``_log.log_positive``, a
+    ``custom_jvp`` of bit arithmetic and a series) counts as one log, its inside not at all."""
     from wobblejax import _batch
+    from wobblejax._log import log_positive
     from wobblejax._model import vector_field
 
     args = (wj.Body(), wj.Shoe.hard(), 2.0)
@@ -470,23 +473,27 @@ def step_op_counts():
         y1, y_error, _, k1, _ = _batch.Tsit5().step(_batch._TERM, t, t + h, y, args, k, False)
         scale = 1e-10 + 1e-6 * jnp.maximum(jnp.abs(y), jnp.abs(y1))
         err = jnp.sqrt(sum((y_error[i] / scale[i]) ** 2 for i in range(8)) / 8)
-        return y1, k1, 0.9 * (1 / err) ** 0.2
+        return y1, k1, 0.9 * jnp.exp(-0.2 * log_positive(err))
 
     y = jnp.full(8, 0.01)
     counts: dict[str, int] = {}
     for eqn in jax.make_jaxpr(iteration)(0.0, 1e-4, y, vector_field(0.0, y, args)).jaxpr.eqns:
-        counts[eqn.primitive.name] = counts.get(eqn.primitive.name, 0) + int(np.prod(eqn.outvars[0].aval.shape))
+        name = "log" if eqn.primitive.name == "custom_jvp_call" else eqn.primitive.name
+        counts[name] = counts.get(name, 0) + int(np.prod(eqn.outvars[0].aval.shape))
     pows = counts.get("pow", 0)
     return counts.get("exp", 0) + pows, counts.get("log", 0) + pows, sum(v for k, v in counts.items() if k in ARITHMETIC)
 
 
 def op_costs(n=4096, reps=64):
-    """Seconds per element of a float64 exp, a log and an arithmetic operation on one XLA device
-    (independent operations fused over n elements: throughput, as in the loop)."""
+    """Seconds per element of a float64 exp, a log (the package's, ``_log.log_positive``, as the loop
+    takes it) and an arithmetic operation on one XLA device (independent operations fused over n
+    elements: throughput, as in the loop)."""
+    from wobblejax._log import log_positive
+
     x = jax.device_put(jnp.linspace(0.5, 1.5, n), jax.devices()[0])
     kernels = {
         "exp": (lambda x: sum(jnp.exp(x * (1.0 + 1e-3 * i)) for i in range(reps)), 1),
-        "log": (lambda x: sum(jnp.log(x + 1e-3 * i) for i in range(reps)), 1),
+        "log": (lambda x: sum(log_positive(x + 1e-3 * i) for i in range(reps)), 1),
         "arithmetic": (lambda x: sum(x * (1.0 + 1e-3 * i) for i in range(reps)), 2),
     }
     out = {}
