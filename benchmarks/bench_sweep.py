@@ -58,6 +58,8 @@ runs that measured them, each a ratio within one run.
 | features as bracketing steps, refinement on 2-3 rows, no sort (note 16) | 2026-12-16, 2,048 members, load 6-12: 3,563 against 3,240 | 1.10x |
 | loop and refinement as two programs (note 16) | 2026-12-16, 8,192 members, load 7-10: 2,716 against 2,482 | 1.09x |
 | the maxima's searches as Newton on their steps, the take-off's bisection only where there is one (note 20) | 2026-12-17, 10,000 members, quiet machine (load ~1.5), best of 3, two A/B rounds: 13,330 and 15,074 against 8,886 and 10,275 | 1.47-1.50x |
+| the brackets of the features updated under `lax.cond`, chunks launched before the last is read, the package's own log in the contact law and the controller (note 22) | 2026-12-20, 10,000 members, `benchmarks/ab_revisions.py 4d305d0 cc91180 24ecd09`, 2 devices, best of 9 interleaved: cc91180 73,489 against 24ecd09's 46,251 | 1.59x |
+| the maxima's trial steps batched along the last axis, the record of the rise written only while a member rises (note 22) | same run: 4d305d0 77,246 against 73,489 | 1.05x |
 
 ## What was tried, and what it bought
 
@@ -338,13 +340,47 @@ per member on one core at rtol 1e-6: XLA's batched arithmetic is not the limit; 
    same morning gave 1.08x, 0.99x and 0.94x per CPU-second. **Kept: the struct of arrays** (the same speed
    within the noise, and its record is a slice, not a scatter).
 
+22. **What the loop spent outside the step, and XLA's logarithm** (issue 11, 2026-12-20, session 13; `/tmp`
+   scripts except `benchmarks/ab_revisions.py`, kept). Hard-shoe members at v0 0.2-1.2 m/s; one core is `taskset`
+   with one XLA device and process time, best of 11-15 interleaved; the machine's speed moved ~1.3x within the
+   session, so only figures of one sitting compare. XLA's own trace (`--xla_cpu_enable_xprof_traceme`) of a
+   1024-member chunk gave each kernel's time. (a) **The features' brackets**: selecting each feature's bracketing
+   step (start time, length, state: 11 rows, three features) with a `where` in every iteration was 25-30% of the
+   loop (2 devices, 2048 members: 27.2-31.3 ms against 19.8-21.1 ms with no bracket updated). Each is now updated
+   under `lax.cond` on whether any member found its feature in that iteration (`_batch._found`; a feature is found
+   once or a few times a member): 20.8-21.4 ms, and the same per iteration (216 against 213 us) as a loop that
+   integrates only; outputs bitwise equal. (b) **Chunks launched ahead**: `_run_members` launched a chunk and read
+   it before launching the next, so a device that finished its half waited for the other and for the host. Now
+   chunk k+1 is launched (JAX dispatches asynchronously) before chunk k is read (`_sweep._launch_chunk`,
+   `_finish_chunk`): 8192 members, 1024 a device, 106.1 ms against 97.4 (1.09x). Per-device programs instead of
+   `shard_map` (each device its own queue of chunks) ran 94.6 ms: within the noise of (b), and not adopted (the
+   multi-process path and the issue's design are `shard_map`'s). (c) **The logarithm**: XLA's CPU `log` costs
+   4.3-4.8 ns an element here against 1.3-1.4 for its `exp` and 6-8.5 for `pow(x, 0.2)` (1024 elements, one
+   core); the contact law takes two logarithms an evaluation, so they were a quarter of the loop.
+   `wobblejax/_log.py`'s `log_positive` (the exponent from the bits, then 2 atanh(s) of the mantissa as its series;
+   within 2 ulp of numpy's log, `tests/test_contact.py`) costs 1.2 ns: the loop 17.6 -> 14.3 ms (1.23x), the
+   vector field's kernel 22.5 -> 13.5 us. The controller's `(1/err)^(1/5)` is now an exp and that log (its kernel
+   16 -> 6 us). Both change results by rounding: the benchmark's members by < 1e-14; of 2048 wide random draws
+   (note 17's) some take a different step sequence (up to 8% more or fewer steps), moving an active peak by up to
+   5.6e-6 (relative), inside the rtol-1e-6 solution's own error (the worst members are 2.7e-5 to 4e-5 from an
+   rtol-1e-11 solve, before and after alike). (d) **The maxima's trial steps** (`_batch._steps_to`): one Tsit5 step
+   of every problem at once along the last axis, as the loop steps, instead of a vmapped step of one state
+   (0.076 against 0.18-0.24 us a member standalone): the maxima's search 1.38 -> 1.22 us a problem. (e) **The
+   record of the rise** is written only while some member still rises: the loop 13.9 -> 13.2 ms. Tried and not
+   kept: the error norm as whole-array operations, with or without its estimate materialised first (155 -> 164-170
+   ns a member-iteration: slower); the state as eight separate `(B,)` arrays (182 against 186 us an iteration: the
+   same; note 21) and with note 19's division trick (slower); chunks of 512 and 2048 a device (8192 members: 1.57x
+   and 1.53x numba against 1.68x for the default 1024). **Together** (`python benchmarks/ab_revisions.py 4d305d0
+   cc91180 24ecd09 --rounds 9`, 10,000 members, 2 devices): 77,246 simulations/s against 46,251 for the session's
+   start (1.67x); numba 46,862 in the same run.
+
 **Against the goals**: the verdict under the throughput table is computed from this run. Where the time goes
-now (note 20, one core, 2048 members): the loop ~155-175 ms (~850 ns a member-step at ~92 iterations a member,
-against ~640 ns for the bare struct-of-arrays prototype of the issue at ~82), the refinement ~40-55 ms, of which the
-loading band's polish is the largest part; with two devices in one process ~20-30% of the two cores stays unused.
-The machine changed on 2026-12-17: the tables above ran on an AMD EPYC (2 cores); the run before, on the Intel Xeon
-@ 2.00GHz of every earlier note (2026-12-17 06:57, c58c3f5, the same batch code), gave 15,536 simulations/s, 2.05x
-the replaced path and 0.81x numba. Both CPUs are ~1.6x apart in absolute speed and close in the ratios.
+now (note 22, one core, 1024 members, process time): the loop 13-17 ms (129-167 ns a member-iteration at 100
+iterations for 84 accepted steps a member; the physical limit of an accepted step on this machine is 64 ns), the
+refinement 5.6-7.6 ms (the maximum loading rate's band and polish ~2.7 ms, the two maxima ~2.3 ms; no take-off in
+this work). The machine changed on 2026-12-17: the tables above ran on an AMD EPYC (2 cores); the run before, on
+the Intel Xeon @ 2.00GHz of every earlier note (2026-12-17 06:57, c58c3f5), gave 15,536 simulations/s, 2.05x the
+replaced path and 0.81x numba. Both CPUs are ~1.6x apart in absolute speed and close in the ratios.
 """
 
 HOWTO = """## Running sweeps at scale (text for the README)
