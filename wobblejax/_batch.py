@@ -69,6 +69,12 @@ RISE_RTOL = 0.1
 _CONTROLLER = diffrax.PIDController(rtol=0.0, atol=0.0)  # its defaults: safety, factormin, factormax
 _ERROR_ORDER = Tsit5().error_order(diffrax.ODETerm(vector_field))  # 5, as diffrax's controller uses
 _TERM = diffrax.ODETerm(vector_field)
+#: The loop's vector field: the same equations, their logarithms by ``_log.log_positive``, ~4x faster
+#: than XLA's on the CPU (the loop 1.23x faster). Not in the refinement, ``simulate`` or the metrics:
+#: it is ~45 operations where XLA's log is one, and in every vector field of those larger programs it
+#: made them ~1.5x longer to compile and to load from the store (benchmarks/RESULTS.md, note 22).
+_loop_field = functools.partial(vector_field, log=log_positive)
+_LOOP_TERM = diffrax.ODETerm(_loop_field)
 #: Outputs of the batch, per member, in this order.
 OUTPUTS = ("impact_peak", "impact_time", "active_peak", "active_time", "loading_rate", "max_loading_rate",
            "contact_time", "has_impact_peak", "has_active_peak", "took_off", "status", "num_steps", "short")  # fmt: skip
@@ -81,7 +87,7 @@ def _force_and_rate(y, k, shoe, area):
     last stage computed at the same state (one set of logs and exps)."""
     x1, _, _, _, v1, _, _, _ = y
     dx1, _, _, _, dv1, _, _, _ = k
-    return jax.jvp(lambda x, v: contact_force(x, v, shoe, area), (x1, v1), (dx1, dv1))
+    return jax.jvp(lambda x, v: contact_force(x, v, shoe, area, log=log_positive), (x1, v1), (dx1, dv1))
 
 
 def _cubic_maximum(t, h, f0, f1, df0, df1):
@@ -123,7 +129,7 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
     args = (body, shoe, area)
     zero = jnp.zeros(n)
     y = jnp.stack([zero] * 4 + [v0] * 4)  # touchdown (section 2), as _model.touchdown_state: (8, B)
-    k = vector_field(0.0, y, args)
+    k = _loop_field(0.0, y, args)
     f, df = _force_and_rate(y, k, shoe, area)
     solver = Tsit5()
     # diffrax rounds a step end within 100 ulp of t1 to t1 (_integrate._clip_to_end).
@@ -149,7 +155,7 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
     def body_fn(c):
         go = running(c)
         t, t_next, y0, k0 = c["t"], c["t_next"], c["y"], c["k"]
-        y1, y_error, _, k1, _ = solver.step(_TERM, t, t_next, y0, args, k0, False)
+        y1, y_error, _, k1, _ = solver.step(_LOOP_TERM, t, t_next, y0, args, k0, False)
         # diffrax.PIDController's error norm (RMS of the scaled error) and I controller, written out.
         nan = functools.reduce(jnp.logical_or, [jnp.isnan(y1[i]) for i in range(8)])
         y1_or_y0 = jnp.where(nan, y0, y1)

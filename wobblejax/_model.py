@@ -25,16 +25,17 @@ def ground_force(state: jax.Array, body: Body, shoe: Shoe, area) -> jax.Array:
     return contact_force(state[..., 0], state[..., 4], shoe, area)
 
 
-def vector_field(t, state: jax.Array, args) -> jax.Array:
+def vector_field(t, state: jax.Array, args, *, log=jnp.log) -> jax.Array:
     """d(state)/dt for the equations of motion of section 2; ``args = (body, shoe, area)``.
 
-    ``state = (x1, x2, x3, x4, v1, v2, v3, v4)``, x in m positive downward, v in m/s.
+    ``state = (x1, x2, x3, x4, v1, v2, v3, v4)``, x in m positive downward, v in m/s; ``log``: the
+    contact law's logarithm (``_contact._safe_log``).
     """
     del t
     body, shoe, area = args
     x1, x2, x3, x4, v1, v2, v3, v4 = state
     b = body
-    f_ground = contact_force(x1, v1, shoe, area)
+    f_ground = contact_force(x1, v1, shoe, area, log=log)
     leg = b.k1 * (x1 - x3) + b.c1 * (v1 - v3)  # m1 - m3
     lower_wobble = b.k2 * (x1 - x2) + b.c2 * (v1 - v2)  # m1 - m2
     upper_leg = b.k3 * (x2 - x3)  # m2 - m3
