@@ -58,7 +58,7 @@ runs that measured them, each a ratio within one run.
 | features as bracketing steps, refinement on 2-3 rows, no sort (note 16) | 2026-12-16, 2,048 members, load 6-12: 3,563 against 3,240 | 1.10x |
 | loop and refinement as two programs (note 16) | 2026-12-16, 8,192 members, load 7-10: 2,716 against 2,482 | 1.09x |
 | the maxima's searches as Newton on their steps, the take-off's bisection only where there is one (note 20) | 2026-12-17, 10,000 members, quiet machine (load ~1.5), best of 3, two A/B rounds: 13,330 and 15,074 against 8,886 and 10,275 | 1.47-1.50x |
-| the brackets of the features updated under `lax.cond`, chunks launched before the last is read, the package's own log in the contact law and the controller (note 22) | 2026-12-20, 10,000 members, `benchmarks/ab_revisions.py 4d305d0 cc91180 24ecd09`, 2 devices, best of 9 interleaved: cc91180 73,489 against 24ecd09's 46,251 | 1.59x |
+| the brackets of the features updated under `lax.cond`, chunks launched before the last is read, the package's own log in the loop's contact law and controller (note 22) | 2026-12-20, 10,000 members, `benchmarks/ab_revisions.py 4d305d0 cc91180 24ecd09`, 2 devices, best of 9 interleaved: cc91180 73,489 against 24ecd09's 46,251 | 1.59x |
 | the maxima's trial steps batched along the last axis, the record of the rise written only while a member rises (note 22) | same run: 4d305d0 77,246 against 73,489 | 1.05x |
 
 ## What was tried, and what it bought
@@ -360,7 +360,12 @@ per member on one core at rtol 1e-6: XLA's batched arithmetic is not the limit; 
    `wobblejax/_log.py`'s `log_positive` (the exponent from the bits, then 2 atanh(s) of the mantissa as its series;
    within 2 ulp of numpy's log, `tests/test_contact.py`) costs 1.2 ns: the loop 17.6 -> 14.3 ms (1.23x), the
    vector field's kernel 22.5 -> 13.5 us. The controller's `(1/err)^(1/5)` is now an exp and that log (its kernel
-   16 -> 6 us). Both change results by rounding: the benchmark's members by < 1e-14; of 2048 wide random draws
+   16 -> 6 us). It is the loop's only (`_batch._loop_field`): used in every vector field of the refinement,
+   `simulate` and the metrics (cc91180), it doubled those programs (the refinement's HLO 1.6M -> 3.0M
+   characters, its compile 8-10 -> 13-14 s) and slowed the commands that load them (`bench_commands.py`, one
+   sitting: warm `sweep` 2.88 s, `simulate --json` 1.89 s, its stored program's load 1.19 s, against 2.07 s,
+   1.71 s and 0.64 s with the log in the loop only, 3c83145), for no speed of the batch (`ab_revisions.py
+   3c83145 70caf3b`: 72,558 against 72,167 simulations/s). Both change results by rounding: the benchmark's members by < 1e-14; of 2048 wide random draws
    (note 17's) some take a different step sequence (up to 8% more or fewer steps), moving an active peak by up to
    5.6e-6 (relative), inside the rtol-1e-6 solution's own error (the worst members are 2.7e-5 to 4e-5 from an
    rtol-1e-11 solve, before and after alike). (d) **The maxima's trial steps** (`_batch._steps_to`): one Tsit5 step
