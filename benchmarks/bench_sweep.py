@@ -511,7 +511,7 @@ def step_op_counts():
     args = (wj.Body(), wj.Shoe.hard(), 2.0)
 
     def iteration(t, h, y, k):
-        y1, y_error, _, k1, _ = _batch.Tsit5().step(_batch._TERM, t, t + h, y, args, k, False)
+        y1, y_error, _, k1, _ = _batch.Tsit5().step(_batch._LOOP_TERM, t, t + h, y, args, k, False)
         scale = 1e-10 + 1e-6 * jnp.maximum(jnp.abs(y), jnp.abs(y1))
         err = jnp.sqrt(sum((y_error[i] / scale[i]) ** 2 for i in range(8)) / 8)
         return y1, k1, 0.9 * jnp.exp(-0.2 * log_positive(err))
