@@ -58,7 +58,7 @@ def test_vectorised():
 
 
 def test_log_positive_is_within_two_ulp_of_numpy():
-    """The contact law's logarithm (``_log.log_positive``, bit arithmetic and a series) against numpy's
+    """The batch loop's logarithm (``_log.log_positive``, bit arithmetic and a series) against numpy's
     over the whole range of normal float64 numbers (XLA's CPU code flushes subnormals to 0), near 1,
     and at the deformations and speeds of a run."""
     from wobblejax._log import log_positive
@@ -80,3 +80,23 @@ def test_log_positive_derivatives_are_those_of_log():
     for x in (1e-7, 0.37, 1.0, 3.5e4):
         assert float(jax.grad(log_positive)(x)) == pytest.approx(1 / x, rel=1e-15)
         assert float(jax.grad(jax.grad(log_positive))(x)) == pytest.approx(-1 / x**2, rel=1e-15)
+
+
+def test_the_contact_law_with_the_loops_log_is_the_law():
+    """The batch loop's contact law (``log=log_positive``) against the default one (XLA's log), in
+    compression, rebound and out of contact, and its derivatives along (x, v)."""
+    from wobblejax._log import log_positive
+
+    rng = np.random.default_rng(5)
+    x = np.concatenate([10.0 ** rng.uniform(-9, -1.5, 2000), [-1e-3, 0.0]])
+    v = np.concatenate([rng.uniform(-2.0, 2.0, 2000), [0.5, 0.0]])
+    for shoe in (HARD, wj.Shoe.soft()):
+        def law(x, v, log):
+            return wj.contact_force(x, v, shoe, 2.0, log=log)
+
+        want, got = law(x, v, jnp.log), law(x, v, log_positive)
+        np.testing.assert_allclose(got, want, rtol=1e-14, atol=0)
+        d_want = jax.vmap(jax.grad(law, argnums=(0, 1)), (0, 0, None))(x, v, jnp.log)
+        d_got = jax.vmap(jax.grad(law, argnums=(0, 1)), (0, 0, None))(x, v, log_positive)
+        for a, b in zip(d_got, d_want, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-13, atol=0)
