@@ -91,7 +91,7 @@ def test_the_contact_law_with_the_loops_log_is_the_law():
     x = np.concatenate([10.0 ** rng.uniform(-9, -1.5, 2000), [-1e-3, 0.0]])
     v = np.concatenate([rng.uniform(-2.0, 2.0, 2000), [0.5, 0.0]])
     for shoe in (HARD, wj.Shoe.soft()):
-        def law(x, v, log):
+        def law(x, v, log, shoe=shoe):
             return wj.contact_force(x, v, shoe, 2.0, log=log)
 
         want, got = law(x, v, jnp.log), law(x, v, log_positive)
