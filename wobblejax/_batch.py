@@ -3,8 +3,9 @@
 The state of a batch is a struct of arrays: each of the 8 state components, t and the end of the
 next step a ``(B,)`` array (the state an ``(8, B)`` array, one contiguous row per component). One
 ``lax.while_loop`` runs the package's own Tsit5 step (``_solver.Tsit5``, diffrax's tableau; the
-vector field and contact law of ``_model`` and ``_contact``, called on ``(B,)`` arrays), the error
-norm written out, diffrax's ``PIDController`` rule (an I controller: its defaults) and the
+vector field and contact law of ``_model`` and ``_contact``, called on ``(B,)`` arrays, their
+logarithms by ``_log.log_positive``), the error norm written out, diffrax's ``PIDController`` rule
+(an I controller: its defaults; its power as an exp and that log) and the
 accept/reject ``where`` of every member at once: a few fused kernels an iteration, no step buffer.
 
 The GRF features are found in the loop (``metrics``' definitions, from F and dF/dt at each new
