@@ -156,13 +156,19 @@ def test_real_trial_stances_match_the_hand_count(threshold, lo, hi):
     assert lo - 1 / RATE <= ct.min() and ct.max() <= hi + 1 / RATE
     assert found.body_weight_N / wj.GRAVITY == pytest.approx(69.0, rel=0.05)
     impact = found.metric("impact_peak_N")
-    assert np.all(np.isfinite(impact)) and 900 < np.median(impact) < 1400  # README: ~1.0-1.3 kN
-    assert np.all(found.metric("impact_time_s") < found.metric("active_time_s"))
+    # After the default 50 Hz low-pass, runner 8's impact is a plateau in most stances (no dip of 0.5% of
+    # the peak after it): an impact peak in a minority, ~1.0-1.3 kN where there is one (README).
+    seen = np.isfinite(impact)
+    assert 10 <= seen.sum() < 81 and 900 < np.median(impact[seen]) < 1400
+    assert found.summary()["n_with_impact_peak"] == seen.sum()
+    assert np.all(found.metric("impact_time_s")[seen] < found.metric("active_time_s")[seen])
+    assert np.all(np.isfinite(found.metric("early_loading_rate_N_per_s")))  # needs no impact peak
     # In body weights: of mass * g when the mass is given, else of the mean force over whole strides.
     for key, bw_key in _stances.BW_KEYS.items():
         np.testing.assert_allclose(found.metric(bw_key), found.metric(key) / (69.0 * wj.GRAVITY), rtol=1e-12)
     unweighed = wj.stances(trace, threshold=threshold)
-    np.testing.assert_allclose(unweighed.metric("impact_peak_BW"), impact / found.body_weight_N, rtol=1e-12)
+    np.testing.assert_allclose(unweighed.metric("impact_peak_BW")[seen], impact[seen] / found.body_weight_N,
+                               rtol=1e-12)  # fmt: skip
     assert unweighed.summary()["normalised_by"] == "mean force over whole strides"
 
 
@@ -196,8 +202,9 @@ def test_cli_stances_json_and_bad_input(tmp_path, capsys):
     assert len(out["stances"]) == 81 and out["ensemble"]["n_stances"] == 81
     assert {"touchdown_s", "toe_off_s", "contact_time_s", "impact_peak_N", "impact_peak_BW",
             "max_loading_rate_BW_per_s"} <= set(out["stances"][0])  # fmt: skip
-    first = out["stances"][0]
+    first = next(s for s in out["stances"] if s["has_impact_peak"])
     assert first["impact_peak_BW"] == pytest.approx(first["impact_peak_N"] / out["ensemble"]["normalised_by_N"])
+    assert out["inputs"]["lowpass_hz"] == 50.0 and out["ensemble"]["filter"]["order"] == 4
     assert out["units"]["loading_rate_BW_per_s"] == "BW/s"
     plot, table = tmp_path / "s.png", tmp_path / "s.csv"
     assert main(["stances", path, "--rate", "300", "--vertical", "Fy", "--mass", "69", "--unit", "kN",

@@ -54,7 +54,9 @@ EXAMPLE_MASS = 69.0  # kg, runner 8
 class ForcePlate:
     """A vertical GRF trace: ``time`` (s, strictly increasing), ``force`` (N, positive on the body),
     ``rate`` (Hz), ``source`` (the file), ``column`` (the force column's name), ``lines`` (the file's
-    line number of each sample, for messages; None for C3D)."""
+    line number of each sample, for messages; None for C3D). A trace from :func:`wobblejax.lowpass`
+    also has ``raw_force`` (N, the samples before the filter), ``lowpass_hz`` (its cutoff) and
+    ``lowpass_order`` (the zero-lag filter's overall order); a raw trace has None there."""
 
     time: np.ndarray
     force: np.ndarray
@@ -62,6 +64,14 @@ class ForcePlate:
     source: str = "<memory>"
     column: str = "force"
     lines: np.ndarray | None = None
+    raw_force: np.ndarray | None = None
+    lowpass_hz: float | None = None
+    lowpass_order: int | None = None
+
+    @property
+    def measured_force(self) -> np.ndarray:
+        """The samples as measured (N): ``raw_force`` where the trace is filtered, else ``force``."""
+        return self.force if self.raw_force is None else self.raw_force
 
     def line_of(self, index: int) -> int:
         """The file's line number of sample ``index`` (0 if unknown)."""

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ._atomic import default_mode
+from ._lowpass import DEFAULT_LOWPASS_HZ
 from ._names import FIT_UNITS as UNITS
 from ._params import GRAVITY, Body
 from ._reproduce import check_output_dir
@@ -83,8 +84,8 @@ def _verdict(fit, ens) -> list[str]:
                  f"{'meets' if meets else 'misses'} the goal of {R2_GOAL} on every stance.")  # fmt: skip
     if imp["measured_peak_N"] is None:
         has = "has one" if imp["model_peak_N"] is not None else "has none either"
-        lines.append(f"- The measured stances have no impact peak (a first local maximum within 50 ms); the fitted "
-                     f"model {has}.")  # fmt: skip
+        lines.append(f"- The measured stances have no impact peak (a first local maximum within 50 ms that stands "
+                     f"out of the filtered force); the fitted model {has}.")  # fmt: skip
     elif imp["model_peak_N"] is None:
         lines.append(f"- The measured impact peak ({imp['measured_peak_N']:.0f} N at "
                      f"{imp['measured_time_s'] * 1e3:.1f} ms after first contact) has no counterpart: the fitted "
@@ -107,10 +108,12 @@ def _verdict(fit, ens) -> list[str]:
 
 
 def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, threshold=20.0, which=10, free=None,
-             screen=2048, starts=3, window="active", progress=None):  # fmt: skip
+             screen=2048, starts=3, window="active", lowpass=DEFAULT_LOWPASS_HZ, progress=None):  # fmt: skip
     """Identify a runner from a force-plate file and write ``out``/report.md with figures.
 
-    ``which``: the stances fitted (a count spread over the trial, ``"all"`` or 0-based indices).
+    ``which``: the stances fitted (a count spread over the trial, ``"all"`` or 0-based indices);
+    ``lowpass``: the cutoff (Hz) of the zero-lag low-pass the measured impact peaks and loading rates
+    are read after (None: raw samples; the fit itself fits the raw samples).
     Returns ``(out, fit)``.
     """
     from ._fit_stances import DEFAULT_FREE, fit_stances
@@ -121,7 +124,7 @@ def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, thresh
     out = Path(out)
     check_output_dir(out)
     trace = read_force_plate(path, rate=rate, vertical=vertical, unit=unit, body_mass=mass)
-    found = stances(trace, threshold=threshold, mass=mass)
+    found = stances(trace, threshold=threshold, mass=mass, lowpass=lowpass)
     say(f"{len(found)} stances")
     mass = mass if mass is not None else found.body_weight_N / GRAVITY
     table_body = Body.for_mass(mass)
@@ -149,7 +152,9 @@ def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, thresh
             "",
             f"Generated {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC by `wobblejax identify` from "
             f"`{path}`: {len(found)} full stances ({len(found.dropped)} cut off and dropped), contact time "
-            f"{ct['mean'] * 1e3:.0f} +- {ct['sd'] * 1e3:.0f} ms at {found.threshold:g} N; body mass {mass:.1f} kg "
+            f"{ct['mean'] * 1e3:.0f} +- {ct['sd'] * 1e3:.0f} ms at {found.threshold:g} N; impact peaks and loading "
+            f"rates read after the {found.filter['kind']} (an impact peak in {summary['n_with_impact_peak']} of "
+            f"{len(found)} stances); body mass {mass:.1f} kg "
             f"(body weight from whole strides {found.body_weight_N / GRAVITY:.1f} kg). Fitted: "
             f"{len(fit.stances_used)} stances, each from touchdown to its active peak, free "
             f"{', '.join(fit.names)} shared, v0 and touchdown offset per stance; {fit.screened} candidates "

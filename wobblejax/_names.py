@@ -62,13 +62,26 @@ METRIC_KEYS = {
 #: SI unit of each metric.
 METRIC_UNITS = {"impact_peak": "N", "impact_time": "s", "active_peak": "N", "active_time": "s",
                 "loading_rate": "N/s", "max_loading_rate": "N/s", "contact_time": "s"}  # fmt: skip
+#: Loading rates of a measured stance beyond ``METRIC_KEYS`` (``wj.stances``; definitions in ``_stances``):
+#: the average slope over 20-80% of the impact peak, and one over 20-80% of the force at
+#: ``EARLY_FRACTION`` of stance, which needs no impact peak.
+STANCE_RATE_KEYS = ("loading_rate_20_80_N_per_s", "early_loading_rate_N_per_s")
 #: The metrics of a measured stance also given in body weights (``wobblejax stances``).
 BW_KEYS = {
     "impact_peak_N": "impact_peak_BW",
     "active_peak_N": "active_peak_BW",
     "loading_rate_N_per_s": "loading_rate_BW_per_s",
+    "loading_rate_20_80_N_per_s": "loading_rate_20_80_BW_per_s",
     "max_loading_rate_N_per_s": "max_loading_rate_BW_per_s",
+    "early_loading_rate_N_per_s": "early_loading_rate_BW_per_s",
 }
+#: A measured impact peak must stand out: the force falls by at least this fraction of the stance's
+#: largest force after it, before it rises above it again (its right-hand prominence); a plateau or a
+#: shoulder on the rise does not pass.
+IMPACT_DIP = 0.005
+#: Where a stance has no impact peak, its early loading rate is read below the force at this fraction
+#: of stance (Blackmore, Willy & Creaby 2016, J. Biomech. 49:479: 13% of stance).
+EARLY_FRACTION = 0.13
 
 #: Metrics of ``sensitivity`` by default.
 SENSITIVITY_METRICS = ("impact_peak", "impact_time", "loading_rate", "active_peak")

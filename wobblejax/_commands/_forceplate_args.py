@@ -2,11 +2,39 @@
 
 from __future__ import annotations
 
+import math
+
 from ._common import UserError, finite_float
+
+DEFAULT_LOWPASS_HZ = 50.0  # = _lowpass.DEFAULT_LOWPASS_HZ (pinned by a test): --help needs no scipy import
+
+
+def _cutoff(text: str) -> float | None:
+    if text.strip().lower() == "none":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise UserError(f"--lowpass takes a cutoff in Hz or 'none', got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise UserError(f"--lowpass must be a cutoff > 0 Hz (below half the sampling rate) or 'none', got {text!r}")
+    return value
+
+
+def add_lowpass_argument(parser) -> None:
+    """--lowpass HZ|none: the zero-lag low-pass the stance metrics are read after."""
+    parser.add_argument("--lowpass", type=_cutoff, default=DEFAULT_LOWPASS_HZ, metavar="HZ",
+                        help=f"cutoff of the 4th-order zero-lag Butterworth low-pass the impact peak and loading "
+                        f"rates are read after (Hz, default {DEFAULT_LOWPASS_HZ:g}; 'none': the raw samples)")  # fmt: skip
+
+
+def lowpass_inputs(args) -> dict:
+    """The filter as the JSON's ``inputs`` record it."""
+    return {"lowpass_hz__Hz": args.lowpass, "lowpass_order": 4 if args.lowpass is not None else None}
 
 
 def add_reader_arguments(parser, *, threshold: bool = True) -> None:
-    """--rate, --vertical, --time, --unit, --mass, --plate (and --threshold, --release)."""
+    """--rate, --vertical, --time, --unit, --mass, --plate, --lowpass (and --threshold, --release)."""
     parser.add_argument("--rate", type=finite_float("--rate"), help="sampling rate (Hz): needed when the time "
                         "column counts samples; checked against a time column in s or ms")  # fmt: skip
     parser.add_argument("--vertical", metavar="NAME", help="the vertical force column (e.g. Fy, Fz, ground_force_vy)")
@@ -15,6 +43,7 @@ def add_reader_arguments(parser, *, threshold: bool = True) -> None:
     parser.add_argument("--mass", type=finite_float("--mass"), help="body mass (kg): body weights, the "
                         "body-weight check, and the body scaled from Table 1")  # fmt: skip
     parser.add_argument("--plate", type=int, default=1, help="C3D force platform, 1-based (default 1)")
+    add_lowpass_argument(parser)
     if threshold:
         parser.add_argument("--threshold", type=finite_float("--threshold"), default=20.0,
                             help="touchdown level (N, default 20)")  # fmt: skip
@@ -39,4 +68,5 @@ def read_trace(args):
 def read_stances(args):
     from .._stances import stances
 
-    return stances(read_trace(args), threshold=args.threshold, release=args.release, mass=args.mass)
+    return stances(read_trace(args), threshold=args.threshold, release=args.release, mass=args.mass,
+                   lowpass=args.lowpass)  # fmt: skip

@@ -11,6 +11,7 @@ import sys
 
 from .._names import FITTABLE
 from ._common import (
+from ._forceplate_args import add_lowpass_argument, lowpass_inputs
     UserError,
     add_model_arguments,
     busy,
@@ -56,6 +57,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--screen", type=int, default=2048, help="with --stances: candidates screened in one batch "
                         "before the fit loop polishes the best --starts (2048)")  # fmt: skip
     parser.add_argument("--starts", type=int, default=4, help="number of starts of the multi-start fit (4)")
+    add_lowpass_argument(parser)
     parser.add_argument("--json", action="store_true", help="print the fit as one JSON object")
     parser.add_argument("--plot", metavar="PNG", help="write a plot of data and fitted GRF")
 
@@ -124,7 +126,8 @@ def run_stances(args, free) -> int:
     which = parse_stances(args.stances or "all")
     trace = read_force_plate(args.file, rate=args.rate, vertical=args.vertical, unit=args.unit, body_mass=args.mass,
                              plate=args.plate)  # fmt: skip
-    found = stances(trace, threshold=20.0 if args.threshold is None else args.threshold, mass=args.mass)
+    found = stances(trace, threshold=20.0 if args.threshold is None else args.threshold, mass=args.mass,
+                    lowpass=args.lowpass)  # fmt: skip
     _, shoe = model_from_args(args)
     changes = {k: v for k, v in parse_assignments(args.set).items() if k in Body.FIELDS}
     mass = args.mass if args.mass is not None else found.body_weight_N / 9.81
@@ -146,7 +149,8 @@ def run_stances(args, free) -> int:
         inputs = {"file": str(args.file), "free": list(free or DEFAULT_FREE), "stances": args.stances or "all",
                   "rate__Hz": args.rate, "vertical": args.vertical, "unit": args.unit, "mass__kg": mass,
                   "threshold__N": 20.0 if args.threshold is None else args.threshold, "window__s": args.window,
-                  "screen": max(args.screen, 0), "starts": args.starts, "area": 2.0, **_model_tolerances()}  # fmt: skip
+                  "screen": max(args.screen, 0), "starts": args.starts, "area": 2.0, **_model_tolerances(),
+                  **lowpass_inputs(args)}  # fmt: skip
         print_json({**out, "inputs": inputs_record(body, shoe, **inputs)})
     else:
         print(f"{'parameter':10s} {'value':>12s} {'95% interval':>27s}  unit   (Table 1 scaled)")

@@ -6,6 +6,7 @@ import sys
 import time
 
 from ._common import UserError, finite_float
+from ._forceplate_args import add_lowpass_argument
 
 NAME = "identify"
 HELP = "identify a runner from a force-plate file: stances, multi-stance body fit, report.md with figures"
@@ -21,6 +22,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--stances", default="10", help="stances fitted: a count spread over the trial (10) or 'all'")
     parser.add_argument("--screen", type=int, default=2048,
                         help="candidates screened by the whole curve, the best 3 polished (2048)")
+    add_lowpass_argument(parser)
     parser.add_argument("--out", default="wobblejax-identify", metavar="DIR", help="output folder")
 
 
@@ -39,6 +41,6 @@ def run(args) -> int:
 
     out, fit = identify(args.file, args.out, rate=args.rate, vertical=args.vertical, unit=args.unit, mass=args.mass,
                         threshold=args.threshold, which=parse_stances(args.stances), screen=max(args.screen, 0),
-                        progress=progress)  # fmt: skip
+                        lowpass=args.lowpass, progress=progress)  # fmt: skip
     print(f"wrote {out}/report.md: R^2 {fit.r2:.3f} over {len(fit.stances_used)} stances, RMSE {fit.rmse_BW:.3f} BW")
     return 0
