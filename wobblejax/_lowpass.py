@@ -64,7 +64,7 @@ def lowpass_samples(force, rate: float, cutoff_hz: float, order: int = DEFAULT_L
     force = np.asarray(force, float)
     if force.size <= padding(order):
         raise ValueError(f"{force.size} samples are too few for the low-pass filter: it pads each end with "
-                         f"{padding(order)}; give more samples or no filter (lowpass=None / --lowpass none)")  # fmt: skip
+                         f"{padding(order)}; give more samples or no filter (lowpass=None)")  # fmt: skip
     return sosfiltfilt(_sos(float(cutoff_hz), rate, order), force)
 
 

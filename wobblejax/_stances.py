@@ -45,7 +45,8 @@ import math
 import numpy as np
 
 from ._forceplate import ForcePlate
-from ._lowpass import DEFAULT_LOWPASS_HZ, DEFAULT_LOWPASS_ORDER, describe, lowpass as _lowpass
+from ._lowpass import DEFAULT_LOWPASS_HZ, DEFAULT_LOWPASS_ORDER, describe
+from ._lowpass import lowpass as _lowpass
 from ._metrics import IMPACT_WINDOW, LOADING_BAND, METRIC_KEYS
 from ._names import BW_KEYS, EARLY_FRACTION, GRAVITY, IMPACT_DIP, STANCE_RATE_KEYS
 

@@ -17,15 +17,16 @@ def _cutoff(text: str) -> float | None:
     except ValueError:
         raise UserError(f"--lowpass takes a cutoff in Hz or 'none', got {text!r}") from None
     if not (math.isfinite(value) and value > 0):
-        raise UserError(f"--lowpass must be a cutoff > 0 Hz (below half the sampling rate) or 'none', got {text!r}")
+        raise UserError(f"--lowpass must be a cutoff > 0 Hz (below half the sampling rate) or 'none', "
+                        f"got {text!r}")  # fmt: skip
     return value
 
 
 def add_lowpass_argument(parser) -> None:
     """--lowpass HZ|none: the zero-lag low-pass the stance metrics are read after."""
     parser.add_argument("--lowpass", type=_cutoff, default=DEFAULT_LOWPASS_HZ, metavar="HZ",
-                        help=f"cutoff of the 4th-order zero-lag Butterworth low-pass the impact peak and loading "
-                        f"rates are read after (Hz, default {DEFAULT_LOWPASS_HZ:g}; 'none': the raw samples)")  # fmt: skip
+                        help=f"cutoff of the 4th-order zero-lag Butterworth low-pass the impact peak and "
+                        f"loading rates are read after (Hz, default {DEFAULT_LOWPASS_HZ:g}; 'none': raw samples)")  # fmt: skip
 
 
 def lowpass_inputs(args) -> dict:

@@ -11,7 +11,6 @@ import sys
 
 from .._names import FITTABLE
 from ._common import (
-from ._forceplate_args import add_lowpass_argument, lowpass_inputs
     UserError,
     add_model_arguments,
     busy,
@@ -22,6 +21,7 @@ from ._forceplate_args import add_lowpass_argument, lowpass_inputs
     parse_assignments,
     print_json,
 )
+from ._forceplate_args import add_lowpass_argument, lowpass_inputs
 
 NAME = "fit-body"
 HELP = (

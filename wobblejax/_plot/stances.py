@@ -18,7 +18,8 @@ def _title(result) -> str:
 
 def plot_stances(result, title: str | None = None):
     """A trial's stances (grey) and their ensemble mean +- SD (red), against time since touchdown
-    (ms) and against stance (%), impact peaks marked; and the first 80 ms of one typical stance as measured and as filtered, with its impact peak and 20-80% loading band.
+    (ms) and against stance (%), impact peaks marked; and the first 80 ms of one typical stance as
+    measured and as filtered, with its impact peak and 20-80% loading band.
     ``title``: default the file's name, the stance count and the filter. Returns the figure."""
     fig, (ax, ax_n, ax_z) = subplots(1, 3, figsize=(15, 4.4), layout="constrained")
     for k, s in enumerate(result):
