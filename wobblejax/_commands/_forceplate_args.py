@@ -26,7 +26,7 @@ def add_lowpass_argument(parser) -> None:
     """--lowpass HZ|none: the zero-lag low-pass the stance metrics are read after."""
     parser.add_argument("--lowpass", type=_cutoff, default=DEFAULT_LOWPASS_HZ, metavar="HZ",
                         help=f"cutoff of the 4th-order zero-lag Butterworth low-pass the impact peak and "
-                        f"loading rates are read after (Hz, default {DEFAULT_LOWPASS_HZ:g}; 'none': raw samples)")  # fmt: skip
+                        f"loading rates are read after (Hz, default {DEFAULT_LOWPASS_HZ:g}; 'none': raw)")  # fmt: skip
 
 
 def lowpass_inputs(args) -> dict:
