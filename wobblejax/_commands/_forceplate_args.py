@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import math
 
 from ._common import UserError, finite_float
@@ -15,9 +16,9 @@ def _cutoff(text: str) -> float | None:
     try:
         value = float(text)
     except ValueError:
-        raise UserError(f"--lowpass takes a cutoff in Hz or 'none', got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"takes a cutoff in Hz or 'none', got {text!r}") from None
     if not (math.isfinite(value) and value > 0):
-        raise UserError(f"--lowpass must be a cutoff > 0 Hz (below half the sampling rate) or 'none', "
+        raise argparse.ArgumentTypeError(f"must be a cutoff > 0 Hz (below half the sampling rate) or 'none', "
                         f"got {text!r}")  # fmt: skip
     return value
 
