@@ -34,6 +34,8 @@ from ._params import GRAVITY
 MIN_SAMPLES = 8
 #: Relative disagreement allowed between ``rate`` and the rate of a time column.
 RATE_TOLERANCE = 0.01
+#: Slowest plausible rate (Hz) of a force plate: a time column in s slower than this is refused.
+MIN_RATE = 20.0
 _TIME_NAMES = {"time", "t", "times", "frame", "sample", "samples"}
 _UNITS = {"N": 1.0, "kN": 1e3}
 
@@ -82,13 +84,23 @@ def _fail(path, line: int, message: str):
     raise ValueError(f"{path}:{line}: {message}")
 
 
+def _cells(line: str, sep: str, decimal_comma: bool = False) -> list[str]:
+    """The cells of one line: split at ``sep`` after trailing separators are dropped, quotes around a
+    cell removed, a decimal comma read as a point."""
+    cells = [c.strip().strip('"').strip("'").strip() for c in line.rstrip("\r\n").rstrip(sep + " ").split(sep)]
+    return [c.replace(",", ".") for c in cells] if decimal_comma else cells
+
+
 def _split_rule(header: str):
-    """The cell splitter of a delimited table, from its header line: tab, comma, else whitespace."""
+    """The cell splitter of a delimited table, from its header line: tab, semicolon (cells may use a
+    decimal comma), comma, else whitespace."""
     if "\t" in header:
-        return lambda s: [c.strip() for c in s.rstrip("\r\n").split("\t")], "tab"
+        return lambda s: _cells(s, "\t", decimal_comma=True), "tab"
+    if ";" in header:
+        return lambda s: _cells(s, ";", decimal_comma=True), "semicolon"
     if "," in header:
-        return lambda s: [c.strip() for c in s.split(",")], "comma"
-    return lambda s: s.split(), "whitespace"
+        return lambda s: _cells(s, ","), "comma"
+    return lambda s: [c.strip('"').strip("'") for c in s.split()], "whitespace"
 
 
 def _time_unit(name: str) -> str | None:
@@ -112,6 +124,8 @@ def _read_lines(path: Path) -> list[tuple[int, str]]:
         raise IsADirectoryError(f"{path}: is a directory, not a force-plate file") from None
     except UnicodeDecodeError:
         _fail(path, 1, "not a text (UTF-8) file")
+    if "\x00" in text:
+        _fail(path, text[: text.index("\x00")].count("\n") + 1, "holds NUL bytes: a binary file, not a text table")
     return [(i + 1, line) for i, line in enumerate(text.splitlines())]
 
 
@@ -241,25 +255,40 @@ def read_force_plate(
     t, line_numbers = _column(path, header, header_line, rows, i_time)
     f, _ = _column(path, header, header_line, rows, i_force)
     steps = np.diff(t)
+    name = header[i_time]
     if np.any(steps <= 0):
         k = int(np.flatnonzero(steps <= 0)[0]) + 1
-        _fail(path, int(line_numbers[k]), f"{header[i_time]} does not increase ({t[k]!r} after {t[k - 1]!r})")
-    kind = _time_unit(header[i_time]) or "auto"
-    integer_steps = np.allclose(steps, 1.0) and np.allclose(t, np.round(t))
-    if kind == "auto" and integer_steps and (rate is not None or suffix not in (".mot", ".sto")):
+        _fail(path, int(line_numbers[k]), f"{name} does not increase ({t[k]:.10g} after {t[k - 1]:.10g})")
+    kind = _time_unit(name) or "auto"
+    # a column of whole numbers stepping mostly by 1 counts samples, whether or not one is missing
+    counts = np.allclose(t, np.round(t)) and float(np.median(steps)) == 1.0
+    if kind == "auto" and counts and (rate is not None or suffix not in (".mot", ".sto")):
         kind = "index"
     if kind == "index":
         if rate is None:
-            _fail(path, header_line, f"{header[i_time]!r} counts samples (1, 2, 3 ...): give the sampling rate "
+            _fail(path, header_line, f"{name!r} counts samples (1, 2, 3 ...): give the sampling rate "
                                      "(rate= / --rate HZ)")  # fmt: skip
         if not np.allclose(steps, steps[0], rtol=1e-9):
             k = int(np.flatnonzero(~np.isclose(steps, steps[0]))[0]) + 1
-            _fail(path, int(line_numbers[k]), f"{header[i_time]} skips samples ({t[k]!r} after {t[k - 1]!r})")
+            _fail(path, int(line_numbers[k]), f"{name} skips samples ({t[k]:.10g} after {t[k - 1]:.10g}): a row is "
+                                              "missing; the trace must be complete")  # fmt: skip
         seconds, own = (t - t[0]) / (steps[0] * rate), rate
     else:
+        span_rate = (len(t) - 1) / float(t[-1] - t[0])  # over the whole column: rounded times still give the rate
+        if kind == "auto" and rate is not None and abs(span_rate * 1e3 - rate) <= RATE_TOLERANCE * rate \
+                and abs(span_rate - rate) > RATE_TOLERANCE * rate:  # fmt: skip
+            kind = "ms"  # with the rate given, a column in ms says so by its steps
         seconds = t * (1e-3 if kind == "ms" else 1.0)
-        own = 1.0 / float(np.median(np.diff(seconds)))
-        _check_rate(path, header_line, rate, own, header[i_time])
+        own = span_rate * (1e3 if kind == "ms" else 1.0)
+        _check_rate(path, header_line, rate, own, name)
+        if rate is None and own < MIN_RATE:
+            _fail(path, header_line, f"{name} steps by {1 / own:.4g} s ({own:.3g} Hz if in s), below any force plate's "
+                                     f"rate: if it is in ms, name it 'time_ms' or give the rate (--rate HZ)")  # fmt: skip
+        irregular = np.abs(np.diff(seconds) * own - 1) > 0.5
+        if irregular.any():
+            k = int(np.flatnonzero(irregular)[0]) + 1
+            _fail(path, int(line_numbers[k]), f"{name} jumps from {t[k - 1]:.10g} to {t[k]:.10g} (the sampling step is "
+                                              f"{1e3 / own:.4g} ms): a row is missing; the trace must be complete")  # fmt: skip
     if unit == "BW":
         if body_mass is None:
             _fail(path, header_line, "forces in body weights: give the body mass (body_mass= / --mass KG)")
@@ -271,7 +300,7 @@ def read_force_plate(
 
 def _check_rate(path, line, rate, own, column="time"):
     if rate is not None and abs(own - rate) > RATE_TOLERANCE * rate:
-        _fail(path, line, f"rate {rate:g} Hz does not match the {column} column ({own:.6g} Hz)")
+        _fail(path, line, f"rate {rate:g} Hz does not match the {column} column ({own:.6g} Hz over the whole file)")
 
 
 def _finish(path, t, f, rate, column, line_numbers, header_line=0) -> ForcePlate:

@@ -126,6 +126,9 @@ def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, thresh
     trace = read_force_plate(path, rate=rate, vertical=vertical, unit=unit, body_mass=mass)
     found = stances(trace, threshold=threshold, mass=mass, lowpass=lowpass)
     say(f"{len(found)} stances")
+    if mass is None and not math.isfinite(found.body_weight_N):
+        raise ValueError(f"{path}: give the body mass (--mass KG): with {len(found)} stance"
+                         f"{'s' if len(found) != 1 else ''} the body weight cannot be read from whole strides")  # fmt: skip
     mass = mass if mass is not None else found.body_weight_N / GRAVITY
     table_body = Body.for_mass(mass)
     fit = fit_stances(found, body=table_body, mass=mass, free=free or DEFAULT_FREE, which=which, screen=screen,

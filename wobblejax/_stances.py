@@ -268,7 +268,9 @@ class Stances:
         picks = [int(k) for k in which]
         bad = [k for k in picks if not 0 <= k < n]
         if bad:
-            raise ValueError(f"stance index {bad[0]} out of range (0 to {n - 1})")
+            raise ValueError(f"stance {bad[0] + 1} does not exist: there are {n} stances (1 to {n})")
+        if not picks:
+            raise ValueError("no stance chosen: give at least one")
         return list(dict.fromkeys(picks))
 
     def windows(self, picks, window=None, samples: str = "raw") -> tuple[list[np.ndarray], list[np.ndarray]]:

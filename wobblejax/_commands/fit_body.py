@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import sys
 
-from .._names import FITTABLE
+from .._names import FITTABLE, GRAVITY
 from ._common import (
     UserError,
     add_model_arguments,
@@ -109,9 +109,12 @@ def parse_stances(text: str):
     try:
         if "," not in text:
             return int(text)
-        return [int(k) - 1 for k in text.split(",") if k.strip()]
+        picks = [int(k) for k in text.split(",") if k.strip()]
     except ValueError:
         raise UserError(f"--stances takes 'all', a count or a list of 1-based indices, got {text!r}") from None
+    if not picks or min(picks) < 1:
+        raise UserError(f"--stances: a list of stance numbers counts from 1, got {text!r}")
+    return [k - 1 for k in picks]
 
 
 def run_stances(args, free) -> int:
@@ -130,7 +133,10 @@ def run_stances(args, free) -> int:
                     lowpass=args.lowpass)  # fmt: skip
     _, shoe = model_from_args(args)
     changes = {k: v for k, v in parse_assignments(args.set).items() if k in Body.FIELDS}
-    mass = args.mass if args.mass is not None else found.body_weight_N / 9.81
+    if args.mass is None and not math.isfinite(found.body_weight_N):
+        raise UserError(f"{args.file}: give the body mass (--mass KG): with {len(found)} stance"
+                        f"{'s' if len(found) != 1 else ''} the body weight cannot be read from whole strides")  # fmt: skip
+    mass = args.mass if args.mass is not None else found.body_weight_N / GRAVITY
     body = Body.for_mass(mass, **changes)
     with busy(args, "screening candidates, then fitting (a first run also compiles)") as line:
         fit = fit_stances(found, body=body, shoe=shoe, mass=mass, free=free or DEFAULT_FREE, which=which,
