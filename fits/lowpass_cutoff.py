@@ -151,7 +151,8 @@ def main(argv=None) -> int:
         sd = float(res[CUTOFFS == 100][0] * math.sqrt(3))
         noise_sd = sd if noise_sd is None else noise_sd
         color = f"C{k}"
-        ax_res.plot(CUTOFFS, res, "o-", color=color, ms=3, label=f"{label}: noise {intercept:.0f} N, Winter {fc:.0f} Hz")
+        name = f"{label}: noise {intercept:.0f} N, Winter {fc:.0f} Hz"
+        ax_res.plot(CUTOFFS, res, "o-", color=color, ms=3, label=name)
         ax_res.axhline(intercept, color=color, lw=0.7, ls=":")
         tm = trial_metrics(trace, mass, CUTOFFS)
         for ax, col, scale in ((ax_peak, 0, 1.0), (ax_time, 1, 1e3), (ax_rate, 2, 1e-3)):
@@ -210,7 +211,8 @@ def main(argv=None) -> int:
         "",
         "## 2. The metrics as the cutoff moves (medians over the stances; impact peaks where there is one)",
         "",
-        "| trial | cutoff | stances with an impact peak | impact peak (N) | impact time (ms) | max loading rate (kN/s) |",
+        "| trial | cutoff | stances with an impact peak | impact peak (N) | impact time (ms) "
+        "| max loading rate (kN/s) |",
         "|---|---|---|---|---|---|",
     ]
     for label, at, *_ in table:

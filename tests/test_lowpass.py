@@ -147,7 +147,7 @@ def test_the_default_filter_recovers_a_models_own_metrics_from_noisy_samples():
         assert len(found) == 40 and seen.sum() >= 36
         errors[cutoff] = (np.median(peak[seen]) / float(m.impact_peak) - 1,
                           np.median(found.metric("impact_time_s")[seen]) - float(m.impact_time),
-                          np.median(found.metric("max_loading_rate_N_per_s")[seen]) / float(m.max_loading_rate) - 1)  # fmt: skip
+                          np.median(found.metric("max_loading_rate_N_per_s")[seen]) / float(m.max_loading_rate) - 1)
     peak_err, time_err, rate_err = errors[_lowpass.DEFAULT_LOWPASS_HZ]
     assert abs(peak_err) <= 0.02 and abs(time_err) <= 0.002 and abs(rate_err) <= 0.10, errors
     raw_peak, raw_time, _ = errors[None]

@@ -282,13 +282,13 @@ def read_force_plate(
         own = span_rate * (1e3 if kind == "ms" else 1.0)
         _check_rate(path, header_line, rate, own, name)
         if rate is None and own < MIN_RATE:
-            _fail(path, header_line, f"{name} steps by {1 / own:.4g} s ({own:.3g} Hz if in s), below any force plate's "
-                                     f"rate: if it is in ms, name it 'time_ms' or give the rate (--rate HZ)")  # fmt: skip
+            _fail(path, header_line, f"{name} steps by {1 / own:.4g} s ({own:.3g} Hz if in s), below any force "
+                                     "plate's rate: if it is in ms, name it 'time_ms' or give the rate (--rate HZ)")
         irregular = np.abs(np.diff(seconds) * own - 1) > 0.5
         if irregular.any():
             k = int(np.flatnonzero(irregular)[0]) + 1
-            _fail(path, int(line_numbers[k]), f"{name} jumps from {t[k - 1]:.10g} to {t[k]:.10g} (the sampling step is "
-                                              f"{1e3 / own:.4g} ms): a row is missing; the trace must be complete")  # fmt: skip
+            _fail(path, int(line_numbers[k]), f"{name} jumps from {t[k - 1]:.10g} to {t[k]:.10g} (the sampling "
+                                              f"step is {1e3 / own:.4g} ms): a row is missing")  # fmt: skip
     if unit == "BW":
         if body_mass is None:
             _fail(path, header_line, "forces in body weights: give the body mass (body_mass= / --mass KG)")

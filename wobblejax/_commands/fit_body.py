@@ -134,8 +134,9 @@ def run_stances(args, free) -> int:
     _, shoe = model_from_args(args)
     changes = {k: v for k, v in parse_assignments(args.set).items() if k in Body.FIELDS}
     if args.mass is None and not math.isfinite(found.body_weight_N):
-        raise UserError(f"{args.file}: give the body mass (--mass KG): with {len(found)} stance"
-                        f"{'s' if len(found) != 1 else ''} the body weight cannot be read from whole strides")  # fmt: skip
+        many = "s" if len(found) != 1 else ""
+        raise UserError(f"{args.file}: give the body mass (--mass KG): with {len(found)} stance{many} the body "
+                        "weight cannot be read from whole strides")  # fmt: skip
     mass = args.mass if args.mass is not None else found.body_weight_N / GRAVITY
     body = Body.for_mass(mass, **changes)
     with busy(args, "screening candidates, then fitting (a first run also compiles)") as line:
