@@ -319,6 +319,7 @@ def fit_stances(
     seed: int = 0,
     max_iter: int = 60,
     max_factor: float = 2.0,
+    samples: str = "raw",
     progress=None,
 ) -> StanceFit:
     """Fit shared Body/Shoe fields to several stances (see the module docstring).
@@ -341,6 +342,9 @@ def fit_stances(
             (default 2.3: a factor 10 either side).
         max_iter, max_factor: the fit loop's iteration limit; the interval factor above which a
             parameter is reported as poorly determined.
+        samples: ``"raw"`` (default: the measured samples; the least squares averages their noise) or
+            ``"filtered"`` (the force after the stances' low-pass). The measured impact peak the result
+            compares with is the filtered stances' either way (``Stances.metric``).
         progress: ``progress(k, n)`` before the fit loop's start k of n (:func:`wobblejax._fit.fit`).
     """
     free = tuple(dict.fromkeys(free))
@@ -358,7 +362,7 @@ def fit_stances(
     body = Body.for_mass(mass) if body is None else body
     shoe = Shoe.hard() if shoe is None else shoe
     picks = stances.select(which)
-    ts, fs = stances.windows(picks, window)
+    ts, fs = stances.windows(picks, window, samples=samples)
     n_k, n_max = len(picks), max(len(t) for t in ts)
     T = np.zeros((n_k, n_max))
     F = np.zeros((n_k, n_max))
