@@ -51,7 +51,11 @@ def _figures(found, fit, table_body, shoe, out: Path) -> dict:
                                f"touchdown to the active peak; mean v0 {v0:.2f} m/s, offset {dt * 1e3:.1f} ms")
     save_figure(fig, out / files["ensemble"])
     r2 = lambda m: 1 - float(np.sum((m - mean) ** 2) / np.sum((mean - mean.mean()) ** 2))  # noqa: E731
-    return {"files": files, "r2_ensemble": r2(fitted), "r2_table": r2(table), "t": t, "mean": mean, "fitted": fitted}
+    summary = found.summary()
+    impact_all = {"n": summary["impact_peak_N"]["n"], "mean": summary["impact_peak_N"]["mean"],
+                  "time": summary["impact_time_s"]["mean"]}  # fmt: skip
+    return {"files": files, "r2_ensemble": r2(fitted), "r2_table": r2(table), "t": t, "mean": mean, "fitted": fitted,
+            "impact_all": impact_all}  # fmt: skip
 
 
 def _cannot_follow(ens) -> list[str]:
@@ -74,6 +78,47 @@ def _cannot_follow(ens) -> list[str]:
     return out
 
 
+def _mean_sd(summary: dict, scale: float, unit: str, digits: int = 0) -> str:
+    """``254 +- 6 ms`` from a ``Stances.summary()`` entry (SI values times ``scale``); one stance has no SD."""
+    mean = f"{summary['mean'] * scale:.{digits}f}"
+    if summary["sd"] is None:
+        return f"{mean} {unit} (one stance: no SD)"
+    return f"{mean} +- {summary['sd'] * scale:.{digits}f} {unit}"
+
+
+def _stance_list(picks) -> str:
+    """1-based stance numbers, as a reader counts them: ``1, 10, 19`` (the first 12, then how many more)."""
+    shown = ", ".join(str(k + 1) for k in picks[:12])
+    return shown + (f" and {len(picks) - 12} more" if len(picks) > 12 else "")
+
+
+def _opening(path, found, fit, mass: float) -> str:
+    """The report's first paragraph: the trial, its stances, the body mass and what was fitted, from the numbers."""
+    summary = found.summary()
+    bw = found.body_weight_N
+    weight = (f"body weight from whole strides {bw / GRAVITY:.1f} kg" if math.isfinite(bw)
+              else "no body weight from whole strides: fewer than 3 stances")  # fmt: skip
+    n = len(fit.stances_used)
+    return (
+        f"Generated {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC by `wobblejax identify` from "
+        f"`{path}`: {len(found)} full stance{'s' if len(found) != 1 else ''} ({len(found.dropped)} cut off and dropped), contact time "
+        f"{_mean_sd(summary['contact_time_s'], 1e3, 'ms')} at {found.threshold:g} N; body mass {mass:.1f} kg "
+        f"({weight}). Fitted: {n} stance{'s' if n != 1 else ''} (numbers {_stance_list(fit.stances_used)} of "
+        f"{len(found)}), each from touchdown to its active peak, free {', '.join(fit.names)} shared, v0 and "
+        f"touchdown offset per stance; {fit.screened} candidates screened by the whole curve (a global search), "
+        f"the best polished; {fit.result.iterations} iterations ({fit.result.reason})."
+    )
+
+
+def _impact_source(fit, ens) -> str:
+    """Which impact peak the verdict measures against, beside the one ``wobblejax stances`` reports."""
+    every = ens["impact_all"]
+    return (f" The measured peak is the mean of the {len(fit.stances_used)} fitted stances (numbers "
+            f"{_stance_list(fit.stances_used)}), its time since first contact (the threshold crossing plus each "
+            f"stance's fitted offset); `wobblejax stances` reports all {every['n']} stances' from the threshold "
+            f"crossing: {every['mean']:.0f} N at {every['time'] * 1e3:.1f} ms.")  # fmt: skip
+
+
 def _verdict(fit, ens) -> list[str]:
     imp = fit.impact
     lines = []
@@ -89,13 +134,14 @@ def _verdict(fit, ens) -> list[str]:
         lines.append(f"- The measured impact peak ({imp['measured_peak_N']:.0f} N at "
                      f"{imp['measured_time_s'] * 1e3:.1f} ms after first contact) has no counterpart: the fitted "
                      "model rises to the active peak without a distinct impact peak, so it follows the mean "
-                     "rise but not the impact transient.")  # fmt: skip
+                     "rise but not the impact transient." + _impact_source(fit, ens))  # fmt: skip
     else:
         ok = abs(imp["peak_error_rel"]) <= PEAK_GOAL and abs(imp["time_error_s"]) <= TIME_GOAL
         lines.append(f"- Impact peak: model {imp['model_peak_N']:.0f} N at {imp['model_time_s'] * 1e3:.1f} ms against "
                      f"{imp['measured_peak_N']:.0f} N at {imp['measured_time_s'] * 1e3:.1f} ms measured "
                      f"({100 * imp['peak_error_rel']:+.1f}%, {imp['time_error_s'] * 1e3:+.1f} ms): "
-                     f"{'within' if ok else 'outside'} the goal of 5% and 3 ms.")  # fmt: skip
+                     f"{'within' if ok else 'outside'} the goal of 5% and 3 ms."
+                     + _impact_source(fit, ens))  # fmt: skip
     pinned = [n for n in fit.names if n not in fit.poorly_determined]
     lines.append(f"- Pinned down (95% interval within a factor 2): {', '.join(pinned) or 'none'}; not pinned "
                  f"down: {', '.join(fit.poorly_determined) or 'none'}.")  # fmt: skip
@@ -142,19 +188,10 @@ def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, thresh
             interval = f"{lo:.4g} to {hi:.4g}" if math.isfinite(lo) and math.isfinite(hi) else "unbounded"
             rows.append(f"| {n} | {fit.values[n]:.4g} | {interval} | {float(ref):.4g} | {UNITS[n]} | "
                         f"{'no' if n in fit.poorly_determined else 'yes'} |")  # fmt: skip
-        summary = found.summary()
-        ct = summary["contact_time_s"]
         text = [
             "# A runner identified from their ground reaction force",
             "",
-            f"Generated {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC by `wobblejax identify` from "
-            f"`{path}`: {len(found)} full stances ({len(found.dropped)} cut off and dropped), contact time "
-            f"{ct['mean'] * 1e3:.0f} +- {ct['sd'] * 1e3:.0f} ms at {found.threshold:g} N; body mass {mass:.1f} kg "
-            f"(body weight from whole strides {found.body_weight_N / GRAVITY:.1f} kg). Fitted: "
-            f"{len(fit.stances_used)} stances, each from touchdown to its active peak, free "
-            f"{', '.join(fit.names)} shared, v0 and touchdown offset per stance; {fit.screened} candidates "
-            f"screened by the whole curve (a global search), the best polished; {fit.result.iterations} "
-            f"iterations ({fit.result.reason}).",
+            _opening(path, found, fit, mass),
             "",
             "## Verdict",
             "",

@@ -15,8 +15,8 @@ machine makes a new key, so a stale entry is never used. A damaged entry (it can
 loaded) is compiled again, with a warning. Entries are written beside their final name and moved
 into place (``os.replace``), so concurrent writers are safe. The entries live in ``programs/`` inside
 the compilation cache folder: ``clear()`` (or removing that folder) empties it;
-``WOBBLEJAX_PROGRAM_CACHE=0`` turns it off. Like JAX's own cache, an entry is trusted code: the folder
-must be the user's own.
+``WOBBLEJAX_PROGRAM_CACHE=0`` turns it off, as does a process without a usable cache folder. Like
+JAX's own cache, an entry is trusted code: the folder must be the user's own.
 """
 
 from __future__ import annotations
@@ -57,14 +57,19 @@ _FORMAT = "wobblejax-executable-2"  # the layout of an entry (a new layout is a 
 
 
 def enabled() -> bool:
-    return os.environ.get("WOBBLEJAX_PROGRAM_CACHE", "1") not in ("0", "false", "no", "")
-
-
-def folder() -> Path:
-    """Where the programs are kept: ``programs/`` in the compilation cache folder of ``_config``."""
+    """Programs are stored unless ``WOBBLEJAX_PROGRAM_CACHE=0`` or the process has no cache folder."""
     from ._config import cache_dir
 
-    return cache_dir() / "programs"
+    return os.environ.get("WOBBLEJAX_PROGRAM_CACHE", "1") not in ("0", "false", "no", "") and cache_dir() is not None
+
+
+def folder() -> Path | None:
+    """Where the programs are kept: ``programs/`` in the compilation cache folder of ``_config``
+    (None where the process has no cache folder: nothing is stored)."""
+    from ._config import cache_dir
+
+    where = cache_dir()
+    return None if where is None else where / "programs"
 
 
 def clear() -> int:
@@ -72,7 +77,7 @@ def clear() -> int:
     _CALLABLES.clear()
     removed = 0
     where = folder()
-    if where.is_dir():
+    if where is not None and where.is_dir():
         for path in where.iterdir():
             with contextlib.suppress(FileNotFoundError):
                 path.unlink()
@@ -264,12 +269,20 @@ def _compile(program: Callable, label: str, args):
 
 
 def _warn_unstorable(name: str) -> None:
+    """Once a process: a program that cannot be stored, and why (equinox's host callbacks, kept either
+    by the user's own ``EQX_ON_ERROR`` or by equinox imported before wobblejax could set it to nan)."""
     EVENTS["unstored"].append(name)
-    if len(EVENTS["unstored"]) == 1:  # once a process
-        warnings.warn(
-            f"wobblejax: the {name} program holds host callbacks (equinox was imported before wobblejax, with "
-            "EQX_ON_ERROR unset): it runs, but is compiled again in every process; import wobblejax first, "
-            "or set EQX_ON_ERROR=nan, to keep its compile", stacklevel=4)  # fmt: skip
+    if len(EVENTS["unstored"]) > 1:
+        return
+    chosen = os.environ.get("EQX_ON_ERROR")
+    if chosen and chosen != "nan":
+        why = f"EQX_ON_ERROR={chosen} keeps equinox's runtime checks as host callbacks"
+        fix = "set EQX_ON_ERROR=nan"
+    else:
+        why = "equinox was imported before wobblejax, with EQX_ON_ERROR unset"
+        fix = "import wobblejax first, or set EQX_ON_ERROR=nan,"
+    warnings.warn(f"wobblejax: the {name} program holds host callbacks ({why}): it runs, but is compiled again "
+                  f"in every process; {fix} to keep its compile", stacklevel=4)  # fmt: skip
 
 
 def _damaged(name: str, path: Path, err: Exception) -> None:

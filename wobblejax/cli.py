@@ -94,10 +94,10 @@ def main(argv: list[str] | None = None) -> int:
 def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    warnings.formatwarning = lambda message, *_, **__: f"wobblejax {args.command}: warning: {message}\n"
     from ._config import enable_compilation_cache
 
-    enable_compilation_cache()  # before jax is imported: only its environment variables
-    warnings.formatwarning = lambda message, *_, **__: f"wobblejax {args.command}: warning: {message}\n"
+    enable_compilation_cache()  # before jax is imported: only its environment variables; no cache: one warning
     try:
         # Every output file is checked before any work, so a bad path never costs a run, and one
         # bad path among several never leaves the others written.
