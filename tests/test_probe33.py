@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import wobblejax as wj
+from wobblejax.cli import main
 
 TRIAL = str(wj.example_trial())
 READ = ["--rate", "300", "--vertical", "Fy", "--mass", "69"]
@@ -99,3 +100,106 @@ def test_identify_reports_a_one_stance_file(tmp_path, monkeypatch):
     text = (out / "report.md").read_text()
     assert "1 full stance (0 cut off and dropped)" in text and "numbers 1 of 1" in text
     assert "(one stance: no SD)" in text and "fewer than 3 stances" in text and "nan" not in text
+
+
+# --------------------------------------------------------------------------- 4, 13, 14: exit status and progress
+
+
+def _fit_not_reached(*args, **kwargs):
+    raise RuntimeError("bad input reached the fit")
+
+
+_REFUSED = [(["--starts", "0"], "--starts must be >= 1, got 0"), (["--starts", "-1"], "--starts must be >= 1, got -1"),
+            (["--screen", "-1"], "--screen must be >= 0 (0: no screen), got -1")]  # fmt: skip
+
+
+@pytest.mark.parametrize("command, extra, message", [
+    ("fit-body", ["--free", "bogus"], "--free: unknown parameter 'bogus' (known: m1, m2, m3, m4"),
+    *[("fit-body", *case) for case in _REFUSED], *[("identify", *case) for case in _REFUSED],
+])  # fmt: skip
+def test_stance_fit_options_are_refused_before_the_fit(tmp_path, capsys, monkeypatch, command, extra, message):
+    from wobblejax import _fit_stances
+
+    monkeypatch.setattr(_fit_stances, "fit_stances", _fit_not_reached)
+    stance_path = ["--stances", "2"] if command == "fit-body" else ["--out", str(tmp_path / "report")]
+    assert main([command, TRIAL, *READ, *stance_path, *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and not (tmp_path / "report").exists()
+
+
+def test_identify_polishes_as_many_starts_as_fit_body_and_shows_its_out_default(monkeypatch, capsys):
+    from wobblejax import _identify_report
+    from wobblejax._commands import fit_body
+
+    seen = {}
+
+    def stop(*args, **kwargs):
+        seen.update(kwargs)
+        raise ValueError("stopped after the call")
+
+    monkeypatch.setattr(_identify_report, "identify", stop)
+    assert main(["identify", TRIAL, *READ]) == 2
+    assert seen["starts"] == fit_body.DEFAULT_STARTS == 4 and seen["screen"] == 2048
+    with pytest.raises(SystemExit):
+        main(["identify", "--help"])
+    assert "(wobblejax-identify)" in " ".join(capsys.readouterr().out.split())
+
+
+def _fake_stance_fit(converged=True, interval=(5e3, 2e4), n=2):
+    """What fit-body --json and identify read of a StanceFit: one shared k1 with ``interval`` and the
+    nuisances v0_k, dt_k of ``n`` stances, each tightly determined."""
+    from types import SimpleNamespace
+
+    names = ("k1",) + tuple(f"{p}_{k + 1}" for p in ("v0", "dt") for k in range(n))
+    ci95 = {"k1": interval, **{m: (0.9, 1.1) for m in names[1:]}}
+    result = SimpleNamespace(names=names, ci95=ci95, identifiable=dict.fromkeys(names, True),
+                             transforms=dict.fromkeys(names, "log"), converged=converged, iterations=60,
+                             reason="converged" if converged else "maximum number of iterations reached")  # fmt: skip
+    fit = _FakeFit()
+    fit.result, fit.stances_used, fit.ci95 = result, list(range(n)), {"k1": interval}
+    fit.r2_per_stance, fit.v0, fit.dt = np.full(n, 0.97), np.ones(n), np.full(n, 0.002)
+    fit.poorly_determined = [] if interval[1] / interval[0] < 2 else ["k1"]
+    fit.to_dict = lambda: {"k1": 1e4, "units": {}, "fixed": {}}
+    return fit
+
+
+def test_fit_body_stances_counts_only_the_shared_parameters_as_determined(monkeypatch, capsys):
+    """Issue 33 item 4: k1 spans 1e-38 to 1e45 while every per-stance v0_k and dt_k is tight: nothing
+    the user asked for is determined, so exit 1 and the reason on stderr."""
+    from wobblejax import _fit_stances
+
+    monkeypatch.setattr(_fit_stances, "fit_stances", lambda *a, **k: _fake_stance_fit(interval=(6.9e-38, 7.4e45)))
+    assert main(["fit-body", TRIAL, *READ, "--stances", "2", "--json"]) == 1
+    err = capsys.readouterr().err.splitlines()
+    assert err[-1] == ("wobblejax fit-body: error: none of k1 is determined by these data (every 95% interval is "
+                       "infinite or spans a factor over 1e+06); exit status 1")  # fmt: skip
+    monkeypatch.setattr(_fit_stances, "fit_stances", lambda *a, **k: _fake_stance_fit())
+    assert main(["fit-body", TRIAL, *READ, "--stances", "2", "--json"]) == 0
+
+
+def test_every_fitting_command_exits_1_with_its_reason_when_not_converged(tmp_path, monkeypatch, capsys):
+    """Issue 33 items 13, 14: identify runs the fit fit-body runs and exits as it does (1 with the reason
+    on one stderr line when the fit stopped at its iteration limit, the report still written), and shows
+    its fit while it runs, with the start it is at."""
+    from wobblejax import _fit_stances, _identify_report, _progress
+
+    ensemble = {"files": {"stances": "stances.png", "fit": "fit.png", "ensemble": "ensemble.png"},
+                "r2_ensemble": 0.9, "r2_table": 0.5, "t": np.linspace(0, 0.1, 11), "mean": np.linspace(0, 1, 11),
+                "fitted": np.linspace(0, 1, 11), "impact_all": {"n": 0, "mean": None, "time": None}}  # fmt: skip
+
+    def fit(*args, progress=None, **kwargs):
+        assert progress is not None, "identify shows no progress of its fit"
+        progress(1, 4)
+        return _fake_stance_fit(converged=False)
+
+    monkeypatch.setattr(_fit_stances, "fit_stances", fit)
+    monkeypatch.setattr(_identify_report, "_figures", lambda *a, **k: ensemble)
+    monkeypatch.setattr(_progress, "DELAY", 0.0)
+    for command, extra in (("fit-body", ["--stances", "2", "--json"]), ("identify", ["--out", str(tmp_path / "r")])):
+        assert main([command, TRIAL, *READ, *extra]) == 1
+        err = capsys.readouterr().err
+        assert "start 1 of 4" in err
+        line = [t for t in err.splitlines() if "error:" in t]
+        assert len(line) == 1 and line[0].startswith(f"wobblejax {command}: error: the fit did not converge (its "
+                                                     "best start stopped on 'maximum number of iterations reached'")
+    assert (tmp_path / "r" / "report.md").exists()

@@ -98,10 +98,10 @@ def _opening(path, found, fit, mass: float) -> str:
     bw = found.body_weight_N
     weight = (f"body weight from whole strides {bw / GRAVITY:.1f} kg" if math.isfinite(bw)
               else "no body weight from whole strides: fewer than 3 stances")  # fmt: skip
-    n = len(fit.stances_used)
+    n, plural = len(fit.stances_used), "s" if len(found) != 1 else ""
     return (
         f"Generated {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC by `wobblejax identify` from "
-        f"`{path}`: {len(found)} full stance{'s' if len(found) != 1 else ''} ({len(found.dropped)} cut off and dropped), contact time "
+        f"`{path}`: {len(found)} full stance{plural} ({len(found.dropped)} cut off and dropped), contact time "
         f"{_mean_sd(summary['contact_time_s'], 1e3, 'ms')} at {found.threshold:g} N; body mass {mass:.1f} kg "
         f"({weight}). Fitted: {n} stance{'s' if n != 1 else ''} (numbers {_stance_list(fit.stances_used)} of "
         f"{len(found)}), each from touchdown to its active peak, free {', '.join(fit.names)} shared, v0 and "
@@ -153,17 +153,21 @@ def _verdict(fit, ens) -> list[str]:
 
 
 def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, threshold=20.0, which=10, free=None,
-             screen=2048, starts=3, window="active", progress=None):  # fmt: skip
+             screen=2048, starts=3, window="active", progress=None, wait=None):  # fmt: skip
     """Identify a runner from a force-plate file and write ``out``/report.md with figures.
 
     ``which``: the stances fitted (a count spread over the trial, ``"all"`` or 0-based indices).
-    Returns ``(out, fit)``.
+    ``progress(message)`` is told each phase's end; ``wait(what)``, a context manager yielding a
+    :class:`wobblejax._progress.Line` (the command's ``busy``), shows the long phases while they run
+    (the fit, with the start it is at; the figures). Returns ``(out, fit)``.
     """
     from ._fit_stances import DEFAULT_FREE, fit_stances
     from ._forceplate import read_force_plate
+    from ._progress import waiting
     from ._stances import stances
 
     say = progress or (lambda message: None)
+    wait = wait or (lambda what: waiting(what, enabled=False))
     out = Path(out)
     check_output_dir(out)
     trace = read_force_plate(path, rate=rate, vertical=vertical, unit=unit, body_mass=mass)
@@ -171,14 +175,17 @@ def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, thresh
     say(f"{len(found)} stances")
     mass = mass if mass is not None else found.body_weight_N / GRAVITY
     table_body = Body.for_mass(mass)
-    fit = fit_stances(found, body=table_body, mass=mass, free=free or DEFAULT_FREE, which=which, screen=screen,
-                      starts=starts, window=window)  # fmt: skip
+    doing = f"screening {screen} candidates, then fitting" if screen else "fitting"
+    with wait(f"{doing} (a first run also compiles)") as line:
+        fit = fit_stances(found, body=table_body, mass=mass, free=free or DEFAULT_FREE, which=which, screen=screen,
+                          starts=starts, window=window, progress=line.steps("start"))  # fmt: skip
     say(f"fitted: R^2 {fit.r2:.3f}")
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     os.chmod(tmp, default_mode(directory=True))
     try:
-        ens = _figures(found, fit, table_body, fit.shoe, tmp)
+        with wait("drawing the figures (the model over the ensemble: two more solves)"):
+            ens = _figures(found, fit, table_body, fit.shoe, tmp)
         files = ens["files"]
         rows = ["| parameter | fitted | 95% interval | Table 1 scaled | unit | pinned down |",
                 "|---|---|---|---|---|---|"]  # fmt: skip

@@ -186,11 +186,12 @@ def print_json(obj) -> None:
 UNDETERMINED_FACTOR = 1e6
 
 
-def determined(result) -> list[str]:
-    """The free parameters of a ``FitResult`` that the data determine: identifiable (Fisher information),
-    with a finite 95% interval spanning at most ``UNDETERMINED_FACTOR`` (for positive parameters)."""
+def determined(result, names=None) -> list[str]:
+    """The parameters among ``names`` (default: every free parameter of the ``FitResult``) that the
+    data determine: identifiable (Fisher information), with a finite 95% interval spanning at most
+    ``UNDETERMINED_FACTOR`` (for positive parameters)."""
     out = []
-    for n in result.names:
+    for n in result.names if names is None else names:
         lo, hi = result.ci95[n]
         if not (result.identifiable[n] and math.isfinite(lo) and math.isfinite(hi)):
             continue
@@ -202,11 +203,21 @@ def determined(result) -> list[str]:
     return out
 
 
-def fit_status(result, command: str) -> int:
-    """Exit status of a fit command: 0 for a converged fit that determines at least one free
-    parameter; else 1, with a line on stderr when none is determined."""
-    if not determined(result):
-        print(f"wobblejax {command}: error: no free parameter is determined by these data (every 95% interval "
-              f"is infinite or spans a factor over {UNDETERMINED_FACTOR:g})", file=sys.stderr)  # fmt: skip
-        return 1
-    return 0 if result.converged else 1
+def fit_status(result, command: str, names=None) -> int:
+    """The exit status of every fitting command (``fit-shoe``, ``fit-body``, ``identify``), one rule:
+    0 when the fit converged and the data determine at least one of ``names`` (the parameters the
+    user asked for: a stance fit's shared ones, not its per-stance v0 and offsets; default every free
+    parameter); 1 when it ran but did not converge or determines none of them, with the reasons on one
+    line of stderr (the results are printed or written all the same). Bad input is exit 2, raised
+    before any fit (``UserError``)."""
+    reasons = []
+    if not result.converged:
+        reasons.append(f"the fit did not converge (its best start stopped on '{result.reason}' after "
+                       f"{result.iterations} iterations)")  # fmt: skip
+    if not determined(result, names):
+        which = "no free parameter" if names is None else f"none of {', '.join(names)}"
+        reasons.append(f"{which} is determined by these data (every 95% interval is infinite or spans a "
+                       f"factor over {UNDETERMINED_FACTOR:g})")  # fmt: skip
+    if reasons:
+        print(f"wobblejax {command}: error: {'; '.join(reasons)}; exit status 1", file=sys.stderr)
+    return 1 if reasons else 0

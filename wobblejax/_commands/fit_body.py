@@ -1,7 +1,8 @@
 """``wobblejax fit-body``: fit Body fields (and optionally v0) to a measured vertical GRF curve.
 
-Exit status: 0 on a converged fit, 1 if the best start did not converge (the results are still
-printed, with a warning on stderr), 2 for bad input (one line on stderr).
+Exit status (``_common.fit_status``, the rule of every fitting command): 0 on a converged fit that
+determines at least one of the parameters asked for, 1 if it did not converge or determines none (the
+results are still printed; the reasons on one line of stderr), 2 for bad input (one line on stderr).
 """
 
 from __future__ import annotations
@@ -25,8 +26,10 @@ from ._common import (
 NAME = "fit-body"
 HELP = (
     "fit body parameters (and optionally v0) to a vertical GRF curve (CSV or C3D), with identifiability; "
-    "exit 1 if not converged"
+    "exit 1 if not converged or nothing is determined"
 )
+#: Starts the fit loop polishes, in both of fit-body's paths and in identify.
+DEFAULT_STARTS = 4
 
 
 def add_arguments(parser) -> None:
@@ -55,7 +58,8 @@ def add_arguments(parser) -> None:
                         "touchdown to this time (s) instead of to its active peak")  # fmt: skip
     parser.add_argument("--screen", type=int, default=2048, help="with --stances: candidates screened in one batch "
                         "before the fit loop polishes the best --starts (2048)")  # fmt: skip
-    parser.add_argument("--starts", type=int, default=4, help="number of starts of the multi-start fit (4)")
+    parser.add_argument("--starts", type=int, default=DEFAULT_STARTS,
+                        help=f"number of starts of the multi-start fit ({DEFAULT_STARTS})")  # fmt: skip
     parser.add_argument("--json", action="store_true", help="print the fit as one JSON object")
     parser.add_argument("--plot", metavar="PNG", help="write a plot of data and fitted GRF")
 
@@ -131,7 +135,7 @@ def run_stances(args, free) -> int:
     body = Body.for_mass(mass, **changes)
     with busy(args, "screening candidates, then fitting (a first run also compiles)") as line:
         fit = fit_stances(found, body=body, shoe=shoe, mass=mass, free=free or DEFAULT_FREE, which=which,
-                          window="active" if args.window is None else args.window, screen=max(args.screen, 0),
+                          window="active" if args.window is None else args.window, screen=args.screen,
                           starts=args.starts, progress=line.steps("start"))  # fmt: skip
     used = f"{len(fit.stances_used)} stance{'s' if len(fit.stances_used) != 1 else ''}"
     if args.plot:
@@ -146,7 +150,7 @@ def run_stances(args, free) -> int:
         inputs = {"file": str(args.file), "free": list(free or DEFAULT_FREE), "stances": args.stances or "all",
                   "rate__Hz": args.rate, "vertical": args.vertical, "unit": args.unit, "mass__kg": mass,
                   "threshold__N": 20.0 if args.threshold is None else args.threshold, "window__s": args.window,
-                  "screen": max(args.screen, 0), "starts": args.starts, "area": 2.0, **_model_tolerances()}  # fmt: skip
+                  "screen": args.screen, "starts": args.starts, "area": 2.0, **_model_tolerances()}  # fmt: skip
         print_json({**out, "inputs": inputs_record(body, shoe, **inputs)})
     else:
         print(f"{'parameter':10s} {'value':>12s} {'95% interval':>27s}  unit   (Table 1 scaled)")
@@ -175,7 +179,15 @@ def run_stances(args, free) -> int:
         lo, hi = fit.ci95[n]
         print(f"wobblejax fit-body: warning: {n}: not pinned down by the data (95% interval {lo:.4g} to {hi:.4g})",
               file=sys.stderr)  # fmt: skip
-    return fit_status(fit.result, "fit-body")
+    return fit_status(fit.result, "fit-body", fit.names)
+
+
+def check_counts(args) -> None:
+    """--starts (at least one) and --screen (0: no screen) of a stance fit, before any work."""
+    if args.starts < 1:
+        raise UserError(f"--starts must be >= 1, got {args.starts}")
+    if args.screen < 0:
+        raise UserError(f"--screen must be >= 0 (0: no screen), got {args.screen}")
 
 
 def run(args) -> int:
@@ -183,9 +195,12 @@ def run(args) -> int:
     if args.free is not None and not free:
         raise UserError("--free needs at least one parameter name")
     if args.stances is not None or args.rate is not None or args.vertical is not None:
-        unknown = [n for n in free if n not in FITTABLE or n == "v0"]
+        known = [n for n in FITTABLE if n != "v0"]
+        unknown = [n for n in free if n not in known]
         if unknown:
-            raise UserError(f"--free: unknown parameter {unknown[0]!r} (per-stance v0 is always fitted)")
+            raise UserError(f"--free: unknown parameter {unknown[0]!r} (known: {', '.join(known)}; per-stance v0 "
+                            "is always fitted)")  # fmt: skip
+        check_counts(args)
         return run_stances(args, free)
     free = free or ("k1", "c1", "k2", "c2")
     if not free:
