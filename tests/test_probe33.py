@@ -203,3 +203,84 @@ def test_every_fitting_command_exits_1_with_its_reason_when_not_converged(tmp_pa
         assert len(line) == 1 and line[0].startswith(f"wobblejax {command}: error: the fit did not converge (its "
                                                      "best start stopped on 'maximum number of iterations reached'")
     assert (tmp_path / "r" / "report.md").exists()
+
+
+# --------------------------------------------------------------------------- 10, 11, 12: output files and folders
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device", "link to a fifo", "stdout"])
+def test_a_special_file_given_as_an_output_is_refused_not_replaced(tmp_path, capsys, kind):
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    link = tmp_path / "link.csv"
+    link.symlink_to(fifo)
+    path = {"fifo": fifo, "device": "/dev/null", "link to a fifo": link, "stdout": "/dev/stdout"}[kind]
+    before = os.lstat(path)
+    assert main(["stances", TRIAL, *READ, "--csv", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"cannot write {path}: it is a" in err and "give a file name" in err
+    after = os.lstat(path)
+    assert (after.st_mode, after.st_ino) == (before.st_mode, before.st_ino)  # the node itself, untouched
+
+
+def test_a_link_to_a_regular_file_is_written_through(tmp_path):
+    target = tmp_path / "real.csv"
+    target.write_text("old\n")
+    link = tmp_path / "link.csv"
+    link.symlink_to(target)
+    assert main(["stances", TRIAL, *READ, "--csv", str(link)]) == 0
+    assert link.is_symlink() and target.read_text().startswith("stance,touchdown_s")
+
+
+def test_a_commands_outputs_land_together_or_not_at_all(tmp_path, capsys, monkeypatch):
+    """``--csv o/st.csv --plot /proc/st.png`` is refused before the work (exit 2, nothing written), and
+    a failure while writing the second output leaves the first unwritten too."""
+    import wobblejax._plot as plot
+
+    csv_path = tmp_path / "st.csv"
+    assert main(["stances", TRIAL, *READ, "--csv", str(csv_path), "--plot", "/proc/st.png"]) == 2
+    assert "cannot write /proc/st.png" in capsys.readouterr().err and not csv_path.exists()
+
+    def full_disk(fig, path, **kwargs):
+        raise OSError("No space left on device")
+
+    monkeypatch.setattr(plot, "save_figure", full_disk)
+    assert main(["stances", TRIAL, *READ, "--csv", str(csv_path), "--plot", str(tmp_path / "st.png")]) == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # neither file, no temporary file
+
+
+def test_the_same_file_for_two_outputs_is_refused(tmp_path, capsys):
+    path = str(tmp_path / "x.png")
+    assert main(["stances", TRIAL, *READ, "--csv", path, "--plot", path]) == 2
+    assert "--csv and --plot name the same file" in capsys.readouterr().err
+
+
+def test_identify_reruns_into_its_own_folder_and_removes_a_killed_runs_leftover(tmp_path):
+    """A second identify into its own report folder is accepted; a killed run's temporary folder
+    (``.DIR.xxxxxxxx`` holding report files, no writer holding its lock) is removed by the next check;
+    one in use, or holding anything else, is left alone."""
+    import fcntl
+
+    from wobblejax._atomic import check_report_folder
+    from wobblejax._identify_report import is_report_file
+
+    out = tmp_path / "runner8"
+    out.mkdir()
+    for name in ("report.md", "stances.png", "fit.png", "ensemble.png"):
+        (out / name).write_text("x")
+    stale, live, foreign = (tmp_path / f".runner8.{tag}" for tag in ("abcd1234", "live5678", "mine0000"))
+    for folder in (stale, live, foreign):
+        folder.mkdir()
+        (folder / "fit.png").write_text("x")
+    (stale / ".ensemble.png.q1w2e3r4.png").write_text("x")  # a figure cut off while it was written
+    (foreign / "notes.txt").write_text("the user's")
+    held = os.open(live, os.O_RDONLY)
+    fcntl.flock(held, fcntl.LOCK_EX)
+    try:
+        check_report_folder(out, is_report_file)
+    finally:
+        os.close(held)
+    assert not stale.exists() and live.exists() and (foreign / "notes.txt").exists()
+    (out / "data.csv").write_text("x")
+    with pytest.raises(ValueError, match=r"not a wobblejax report \(data.csv\)"):
+        check_report_folder(out, is_report_file)

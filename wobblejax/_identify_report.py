@@ -11,20 +11,23 @@ from __future__ import annotations
 
 import datetime
 import math
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from ._atomic import default_mode
+from ._atomic import check_report_folder, report_folder
 from ._names import FIT_UNITS as UNITS
 from ._params import GRAVITY, Body
-from ._reproduce import check_output_dir
 from ._simulate import simulate
 
+#: The files of an identify report (a rerun into the folder replaces them whole).
+REPORT_FILES = ("report.md", "stances.png", "fit.png", "ensemble.png")
 R2_GOAL, PEAK_GOAL, TIME_GOAL = 0.95, 0.05, 0.003  # the issue's goals: R^2, impact peak (rel), time (s)
+
+
+def is_report_file(name: str) -> bool:
+    """A file of an identify report (``REPORT_FILES``)."""
+    return name in REPORT_FILES
 
 
 def _model_curve(body, shoe, area, v0, dt, t):
@@ -169,7 +172,7 @@ def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, thresh
     say = progress or (lambda message: None)
     wait = wait or (lambda what: waiting(what, enabled=False))
     out = Path(out)
-    check_output_dir(out)
+    check_report_folder(out, is_report_file)
     trace = read_force_plate(path, rate=rate, vertical=vertical, unit=unit, body_mass=mass)
     found = stances(trace, threshold=threshold, mass=mass)
     say(f"{len(found)} stances")
@@ -180,10 +183,7 @@ def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, thresh
         fit = fit_stances(found, body=table_body, mass=mass, free=free or DEFAULT_FREE, which=which, screen=screen,
                           starts=starts, window=window, progress=line.steps("start"))  # fmt: skip
     say(f"fitted: R^2 {fit.r2:.3f}")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    os.chmod(tmp, default_mode(directory=True))
-    try:
+    with report_folder(out, is_report_file) as tmp:
         with wait("drawing the figures (the model over the ensemble: two more solves)"):
             ens = _figures(found, fit, table_body, fit.shoe, tmp)
         files = ens["files"]
@@ -226,11 +226,4 @@ def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, thresh
             *[f"- {note}" for note in _cannot_follow(ens) + fit.notes],
         ]
         (tmp / "report.md").write_text("\n".join(text) + "\n")
-        check_output_dir(out)
-        if out.exists():
-            shutil.rmtree(out)
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out, fit

@@ -5,8 +5,6 @@ from __future__ import annotations
 import datetime
 import os
 import platform
-import shutil
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -15,7 +13,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from ._atomic import default_mode
+from ._atomic import check_report_folder, report_folder
 from ._metrics import Metrics, metrics
 from ._names import RATIOS  # the mass-ratio sweeps hold each pair's sum constant (section 2)
 from ._params import GRAVITY, Body, Shoe
@@ -357,11 +355,7 @@ def discussion_text(claims: list[Claim], impact_peak: float, impact_time: float,
 
 def write_report(r: Results, out: str | os.PathLike = "wobblejax-report") -> Path:
     """Write report.md and one PNG per panel into ``out``, atomically (a failed run leaves no half report)."""
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    os.chmod(tmp, default_mode(directory=True))  # mkdtemp makes it 0o700
-    try:
+    with report_folder(out, is_report_file) as tmp:
         from ._plot.paper import save_figures
 
         files = save_figures(r, tmp)
@@ -393,38 +387,17 @@ def write_report(r: Results, out: str | os.PathLike = "wobblejax-report") -> Pat
             parts += [f"## Fig. {key[3:]}: {fam.label}{held}", "", f"![{key}]({files[key]})", "", _family_table(fam),
                       ""]  # fmt: skip
         (tmp / "report.md").write_text("\n".join(parts))
-        check_output_dir(out)  # again: the folder may have changed while the experiments ran
-        if out.exists():
-            shutil.rmtree(out)
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out
+    return Path(out)
 
 
 def check_output_dir(out: str | os.PathLike) -> None:
-    """Fail before any work if ``out`` cannot become a report folder."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out}: exists and is not a directory")
-    parent = next((p for p in out.parents if p.exists()), Path("."))
-    if not parent.is_dir():
-        raise ValueError(f"--out {out}: {parent} is not a directory")
-    if not os.access(parent, os.W_OK):
-        raise ValueError(f"--out {out}: {parent} is not writable")
-    # An earlier report is replaced whole; any other folder with files in it is refused, never emptied.
-    if out.is_dir():
-        foreign = sorted(p.name for p in out.iterdir() if not _is_report_file(p))
-        if foreign:
-            raise ValueError(
-                f"--out {out}: holds files that are not a wobblejax report ({', '.join(foreign[:3])}"
-                f"{', ...' if len(foreign) > 3 else ''}); choose a new or empty folder"
-            )
+    """Fail before any work if ``out`` cannot become a report folder (``check_report_folder``)."""
+    check_report_folder(out, is_report_file)
 
 
-def _is_report_file(path: Path) -> bool:
-    return path.is_file() and (path.name == "report.md" or (path.name.startswith("fig") and path.suffix == ".png"))
+def is_report_file(name: str) -> bool:
+    """A file of the paper's report: report.md and its figures (fig*.png)."""
+    return name == "report.md" or (name.startswith("fig") and name.endswith(".png"))
 
 
 def _version() -> str:

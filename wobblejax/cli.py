@@ -16,8 +16,7 @@ import os
 import sys
 import warnings
 
-from ._atomic import check_writable
-from ._commands._common import UserError
+from ._commands._common import UserError, outputs
 
 #: Subcommand name -> the module that implements it, in the order ``--help`` lists them.
 COMMANDS = {
@@ -99,12 +98,10 @@ def _main(argv: list[str] | None) -> int:
 
     enable_compilation_cache()  # before jax is imported: only its environment variables; no cache: one warning
     try:
-        # Every output file is checked before any work, so a bad path never costs a run, and one
-        # bad path among several never leaves the others written.
-        for name, suffix in (("csv", None), ("plot", ".png"), ("grf_plot", ".png")):
-            if getattr(args, name, None):
-                check_writable(getattr(args, name), suffix=suffix)
-        return int(args._run(args) or 0)
+        # Every output file is checked before any work, so a bad path never costs a run, and the
+        # files land together at the end: a failure leaves none of them written.
+        with outputs(args):
+            return int(args._run(args) or 0)
     except (UserError, ValueError, OSError) as err:
         print(f"wobblejax {args.command}: error: {err}", file=sys.stderr)
         return 2

@@ -1,4 +1,4 @@
-"""Helpers shared by the subcommands: model options, --set parsing, JSON, atomic writes.
+"""Helpers shared by the subcommands: model options, --set parsing, JSON, output files.
 
 Nothing here imports jax at module level: input is checked against ``wobblejax._names`` first.
 """
@@ -6,11 +6,13 @@ Nothing here imports jax at module level: input is checked against ``wobblejax._
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
 
 from .._atomic import atomic_path as atomic_path  # for the subcommands
+from .._atomic import check_output_file, landing
 from .._names import BODY_FIELDS, BODY_UNITS, SHOE_FIELDS, SHOE_UNITS, check_field, check_range
 
 
@@ -32,6 +34,30 @@ def add_model_arguments(parser: argparse.ArgumentParser, *, v0: bool = True, t1:
         parser.add_argument("--v0", type=finite_float("--v0"), default=0.6, help="touchdown velocity, m/s (0.6)")
     if t1:
         parser.add_argument("--t1", type=_t1, default=0.25, help="simulated time, s (0.25)")
+
+
+#: The output-file options of every command (argparse dest) and the suffix each file must have (None: any).
+OUTPUT_FILES = {"csv": None, "plot": ".png", "grf_plot": ".png"}
+
+
+@contextlib.contextmanager
+def outputs(args):
+    """Every output file a command was given (``OUTPUT_FILES``) checked before its work, then the block
+    (the command) run with those files landing together: each written beside its name and all moved
+    into place at the end, or none if the command fails (``wobblejax._atomic.landing``). A path that
+    is a FIFO, a device, a socket or a directory, or a link to one (``/dev/stdout`` included: print
+    with ``--json`` instead), is refused (ValueError, exit 2), never replaced; a link to a regular
+    file is written through. Report and store folders (``--out``) are checked by their commands."""
+    given = {f"--{name.replace('_', '-')}": getattr(args, name) for name in OUTPUT_FILES if getattr(args, name, None)}
+    targets = {}
+    for option, path in given.items():
+        target = check_output_file(path, suffix=OUTPUT_FILES[option[2:].replace("-", "_")])
+        if target in targets.values():
+            twin = next(o for o, t in targets.items() if t == target)
+            raise UserError(f"{twin} and {option} name the same file ({path}); give each its own")
+        targets[option] = target
+    with landing(targets.values()):
+        yield
 
 
 def busy(args, what: str):
