@@ -208,13 +208,18 @@ def test_every_fitting_command_exits_1_with_its_reason_when_not_converged(tmp_pa
 # --------------------------------------------------------------------------- 10, 11, 12: output files and folders
 
 
-@pytest.mark.parametrize("kind", ["fifo", "device", "link to a fifo", "stdout"])
+@pytest.mark.parametrize("kind", ["fifo", "link to a fifo", "link to a device", "link to stdout"])
 def test_a_special_file_given_as_an_output_is_refused_not_replaced(tmp_path, capsys, kind):
+    """Every node lives in tmp_path (links point at /dev/null and /dev/stdout): on the old code, which
+    replaced the node it was given, this test must not replace a real device."""
     fifo = tmp_path / "fifo"
     os.mkfifo(fifo)
-    link = tmp_path / "link.csv"
-    link.symlink_to(fifo)
-    path = {"fifo": fifo, "device": "/dev/null", "link to a fifo": link, "stdout": "/dev/stdout"}[kind]
+    path = tmp_path / f"{kind.replace(' ', '-')}.csv"
+    points_at = {"link to a fifo": fifo, "link to a device": "/dev/null", "link to stdout": "/dev/stdout"}
+    if kind == "fifo":
+        path = fifo
+    else:
+        path.symlink_to(points_at[kind])
     before = os.lstat(path)
     assert main(["stances", TRIAL, *READ, "--csv", str(path)]) == 2
     err = capsys.readouterr().err
