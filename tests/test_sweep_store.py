@@ -130,3 +130,43 @@ def test_two_sweeps_released_together_on_one_folder(tmp_path):
         assert res.chunks_loaded == 2 and res.chunks_computed == 0
         np.testing.assert_array_equal(res.metrics.impact_peak, fresh[winners[0]].metrics.impact_peak)
         np.testing.assert_array_equal(res.metrics.max_loading_rate, fresh[winners[0]].metrics.max_loading_rate)
+
+
+def test_a_resume_on_another_device_count_is_refused_with_the_reason(tmp_path):
+    """Issue 33 item 6: each device runs its own loop on its block of a chunk, so a chunk computed on 2
+    devices can differ in its last bits from one on 4; the fingerprint holds the device count and a
+    resume on another count says why it cannot go on bit for bit."""
+    from wobblejax._store import ChunkStore, fingerprint
+
+    members, settings = {"v0": V_A}, {"t1": 0.25}
+    assert fingerprint(members, settings, CHUNK, 2) != fingerprint(members, settings, CHUNK, 4)
+    out = tmp_path / "s"
+    ChunkStore(out, fingerprint(members, settings, CHUNK, 2), 8, CHUNK, False, devices=2).close()
+    with pytest.raises(ValueError, match="was computed on 2 devices and this run has 4: .* cannot resume bit for bit"):
+        ChunkStore(out, fingerprint(members, settings, CHUNK, 4), 8, CHUNK, True, devices=4)
+    ChunkStore(out, fingerprint(members, settings, CHUNK, 2), 8, CHUNK, True, devices=2).close()  # the same layout
+
+
+@pytest.mark.parametrize("edit", ["a text column", "a column of the wrong length", "an edited value"])
+def test_a_hand_edited_chunk_is_named_and_computed_again(tmp_path, edit):
+    """Issue 33 item 9: a chunk whose contents were changed under its intact fingerprint (a text column,
+    a column one member too long, one value changed) fails its checksum: named in a warning and
+    computed again, as a damaged chunk is; the sweep's results equal a clean run's."""
+    out = tmp_path / "s"
+    fresh = _sweep(V_A, out)
+    path = out / "chunk_000001.npz"
+    with np.load(path) as data:
+        columns = {name: data[name] for name in data.files}
+    if edit == "a text column":
+        columns["impact_peak"] = np.array(["n/a"] * CHUNK)
+    elif edit == "a column of the wrong length":
+        columns["impact_peak"] = np.append(columns["impact_peak"], 1.0)
+    else:
+        columns["impact_peak"] = columns["impact_peak"] * (1 + 1e-9)
+    with open(path, "wb") as fh:
+        np.savez(fh, **columns)
+    with pytest.warns(RuntimeWarning, match=r"chunk_000001\.npz: its contents do not match its checksum"):
+        again = _sweep(V_A, out, resume=True)
+    assert again.chunks_loaded == 1 and again.chunks_computed == 1
+    np.testing.assert_array_equal(again.metrics.impact_peak, fresh.metrics.impact_peak)
+    again.to_csv(tmp_path / "s.csv")  # the text column once raised TypeError here

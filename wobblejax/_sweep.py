@@ -239,7 +239,8 @@ def _run_members(members, settings, *, chunk_size, progress, out, resume, device
     n_chunks = max(1, math.ceil(n / chunk_size))
     store = None
     if out is not None:
-        store = ChunkStore(out, fingerprint(members, dataclasses.asdict(settings), chunk_size), n, chunk_size, resume)
+        key = fingerprint(members, dataclasses.asdict(settings), chunk_size, ndev)
+        store = ChunkStore(out, key, n, chunk_size, resume, devices=ndev)
     elif resume:
         raise ValueError("resume=True needs out=, the directory to resume from (CLI: --resume needs --out)")
     columns: dict[str, list] = {}
