@@ -289,3 +289,46 @@ def test_identify_reruns_into_its_own_folder_and_removes_a_killed_runs_leftover(
     (out / "data.csv").write_text("x")
     with pytest.raises(ValueError, match=r"not a wobblejax report \(data.csv\)"):
         check_report_folder(out, is_report_file)
+
+
+# --------------------------------------------------------------------------- 16: the fit figures
+
+
+def _drawn_fit(n, converged=False):
+    """A stance fit's curves (synthetic) as plot_stance_fit reads them; the model has no impact peak."""
+    from types import SimpleNamespace
+
+    ts = [np.arange(0.0, 0.1, 1 / 300) for _ in range(n)]
+    grf = [1800 * np.sin(np.pi * t / 0.2) + 300 * np.exp(-(((t - 0.035) / 0.008) ** 2)) for t in ts]
+    return SimpleNamespace(ts=ts, grf=grf, model=[1800 * np.sin(np.pi * t / 0.2) for t in ts],
+                           stances_used=list(range(0, 8 * n, 8)), r2_per_stance=np.full(n, 0.96), r2=0.96,
+                           rmse_N=100.0, rmse_BW=0.15, impact={"model_peak_N": None},
+                           result=SimpleNamespace(converged=converged, reason="maximum number of iterations reached"))
+
+
+@pytest.mark.parametrize("n, panels, second", [(3, 3, 9), (10, 10, 9), (81, 12, 57)])  # 81: every 7th or so
+def test_a_stance_fit_figure_pairs_each_stance_with_its_model_and_says_what_went_wrong(n, panels, second):
+    from wobblejax._plot.fits import plot_stance_fit
+
+    fig = plot_stance_fit(_drawn_fit(n), "fit-body trial.txt: n stances")
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(shown) == panels  # one panel a stance: its dots and its own model line, nothing pooled
+    assert all(len(ax.lines) == 2 for ax in shown) and shown[1].get_title().startswith(f"stance {second}: R^2")
+    title = fig._suptitle.get_text()
+    assert "NOT CONVERGED: the fit stopped on 'maximum number of iterations reached'" in title
+    assert "NO IMPACT PEAK in the fitted model" in title and (n <= 12 or f"12 of the {n} stances shown" in title)
+    (legend,) = fig.legends
+    assert legend.get_frame_on() and [t.get_text() for t in legend.get_texts()] == [
+        "measured samples of the stance", "its fitted model"]
+    assert "NOT CONVERGED" not in plot_stance_fit(_drawn_fit(n, converged=True), "t")._suptitle.get_text()
+
+
+def test_fit_body_plot_is_titled_with_the_files_base_name(tmp_path, monkeypatch):
+    from wobblejax import _fit_stances
+    from wobblejax._plot import fits
+
+    titles = []
+    monkeypatch.setattr(_fit_stances, "fit_stances", lambda *a, **k: _fake_stance_fit())
+    monkeypatch.setattr(fits, "plot_stance_fit", lambda fit, title: titles.append(title) or fits.subplots()[0])
+    assert main(["fit-body", TRIAL, *READ, "--stances", "2", "--plot", str(tmp_path / "fit.png")]) == 0
+    assert titles == [f"fit-body {os.path.basename(TRIAL)}: 2 stances"] and (tmp_path / "fit.png").exists()

@@ -35,14 +35,16 @@ def _model_curve(body, shoe, area, v0, dt, t):
     return np.interp(t + dt, np.asarray(run.ts), np.asarray(run.grf))
 
 
-def _figures(found, fit, table_body, shoe, out: Path) -> dict:
+def _figures(found, fit, table_body, shoe, out: Path, name: str) -> dict:
+    """The report's three figures in ``out`` (``name``: the trial file's base name, for the titles);
+    returns their files and the ensemble comparison the text reads."""
     from ._plot import save_figure
     from ._plot.fits import plot_fitted_ensemble, plot_stance_fit
     from ._plot.stances import plot_stances
 
     files = {"stances": "stances.png", "fit": "fit.png", "ensemble": "ensemble.png"}
     save_figure(plot_stances(found, f"{len(found)} stances (threshold {found.threshold:g} N)"), out / files["stances"])
-    save_figure(plot_stance_fit(fit, f"{len(fit.stances_used)} stances fitted"), out / files["fit"])
+    save_figure(plot_stance_fit(fit, f"identify {name}: {len(fit.stances_used)} stances fitted"), out / files["fit"])
     t, mean, sd, _ = found.ensemble_curves()
     end = float(np.nanmean(found.metric("active_time_s")))
     keep = t <= end
@@ -185,7 +187,7 @@ def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, thresh
     say(f"fitted: R^2 {fit.r2:.3f}")
     with report_folder(out, is_report_file) as tmp:
         with wait("drawing the figures (the model over the ensemble: two more solves)"):
-            ens = _figures(found, fit, table_body, fit.shoe, tmp)
+            ens = _figures(found, fit, table_body, fit.shoe, tmp, Path(path).name)
         files = ens["files"]
         rows = ["| parameter | fitted | 95% interval | Table 1 scaled | unit | pinned down |",
                 "|---|---|---|---|---|---|"]  # fmt: skip

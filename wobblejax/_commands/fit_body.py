@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import sys
+from pathlib import Path
 
 from .._names import FITTABLE
 from ._common import (
@@ -142,7 +143,7 @@ def run_stances(args, free) -> int:
         from .._plot import save_figure
         from .._plot.fits import plot_stance_fit
 
-        save_figure(plot_stance_fit(fit, f"fit-body {args.file}: {used}"), args.plot)
+        save_figure(plot_stance_fit(fit, f"fit-body {Path(args.file).name}: {used}"), args.plot)
     if args.json:
         out = fit.to_dict()
         out["units"].update(r2="1", rmse_N="N", rmse_BW="body weights", wall_time_s="s",
@@ -227,7 +228,7 @@ def run(args) -> int:
         from .._plot import save_figure
         from .._plot.fits import plot_fit
 
-        save_figure(plot_fit(fit, f"fit-body {args.file} ({args.shoe} shoe)\n{shown}"), args.plot)
+        save_figure(plot_fit(fit, f"fit-body {Path(args.file).name} ({args.shoe} shoe)\n{shown}"), args.plot)
     if args.json:
         out = fit.to_dict()
         fixed_units = {n: UNITS[n] for n in fit.result.fixed}

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from . import subplots
 
 
@@ -14,9 +16,10 @@ def plot_fit(fit, title: str):
     ax.plot(t_ms, fit.model_grf, "-", color="C3", lw=1.4, zorder=2, label=f"fitted model (RMSE {fit.rmse:.1f} N)")
     ax.plot(t_ms, fit.grf, ".", ms=3, color="0.2", alpha=0.7, zorder=3, label="measured")
     ax.set_ylabel("vertical GRF (N)")
-    ax.set_title(title, fontsize=10)
+    caveats = fit_caveats(fit.result.converged, fit.result.reason)
+    ax.set_title("\n".join([title, *caveats]), fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(frameon=False, fontsize=8)
+    ax.legend(frameon=True, framealpha=1.0, edgecolor="0.6", fontsize=8)
     ax_r.plot(t_ms, fit.model_grf - fit.grf, "-", color="C0", lw=1)
     ax_r.axhline(0, color="k", lw=0.6)
     ax_r.set_xlabel("time since touchdown (ms)")
@@ -25,18 +28,58 @@ def plot_fit(fit, title: str):
     return fig
 
 
+#: At most this many stances get a panel of their own in ``plot_stance_fit`` (spread over those fitted).
+MAX_PANELS = 12
+
+
+def fit_caveats(converged: bool, reason: str, model_has_impact_peak: bool | None = None) -> list[str]:
+    """What a fit figure must say beside its curves: a fit that stopped without converging, a model
+    without an impact peak (None: not asked)."""
+    out = [] if converged else [f"NOT CONVERGED: the fit stopped on '{reason}'"]
+    if model_has_impact_peak is False:
+        out.append("NO IMPACT PEAK in the fitted model")
+    return out
+
+
+def _legend_box(fig, handles, **kwargs):
+    """A figure legend in a frame, so that its markers are not read as data points."""
+    return fig.legend(handles=handles, frameon=True, framealpha=1.0, edgecolor="0.6", fontsize=8, **kwargs)
+
+
 def plot_stance_fit(fit, title: str):
-    """A multi-stance fit: each stance's samples (dots) and its fitted model (lines), with R^2 and
-    RMSE in the title. Returns the figure."""
-    fig, ax = subplots(figsize=(7, 4.4), layout="constrained")
-    for k, (t, f, m) in enumerate(zip(fit.ts, fit.grf, fit.model)):
-        ax.plot(t * 1e3, m, "-", color="C3", lw=0.9, alpha=0.8, zorder=2, label="fitted model" if k == 0 else None)
-        ax.plot(t * 1e3, f, ".", ms=2.5, color="0.2", alpha=0.6, zorder=3, label="measured" if k == 0 else None)
-    ax.set_xlabel("time since threshold touchdown (ms)")
-    ax.set_ylabel("vertical GRF (N)")
-    ax.set_title(f"{title}\nR^2 {fit.r2:.3f}, RMSE {fit.rmse_N:.0f} N ({fit.rmse_BW:.3f} BW)", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(frameon=False, fontsize=8)
+    """A multi-stance fit, one panel per stance (at most ``MAX_PANELS``, spread over the stances fitted):
+    its measured samples (dots) and its own fitted model (line), its R^2 in the panel. The title holds
+    the pooled R^2 and RMSE, and says when the fit did not converge or the model has no impact peak.
+    Returns the figure."""
+    from matplotlib.lines import Line2D
+
+    n = len(fit.ts)
+    shown = sorted({int(k) for k in np.round(np.linspace(0, n - 1, min(n, MAX_PANELS)))})
+    cols = min(4, len(shown))
+    rows = -(-len(shown) // cols)
+    fig, axes = subplots(rows, cols, figsize=(2.3 * cols + 1.2, 1.9 * rows + 1.5), sharex=True, sharey=True,
+                         squeeze=False, layout="constrained")  # fmt: skip
+    for ax, k in zip(axes.flat, shown):
+        t_ms = fit.ts[k] * 1e3
+        ax.plot(t_ms, fit.grf[k], ".", ms=3, color="0.15", zorder=3)
+        ax.plot(t_ms, fit.model[k], "-", color="C3", lw=1.3, zorder=2)
+        ax.set_title(f"stance {fit.stances_used[k] + 1}: R^2 {fit.r2_per_stance[k]:.3f}", fontsize=8)
+        ax.grid(alpha=0.3)
+        ax.tick_params(labelsize=7)
+    for ax in axes.flat[len(shown):]:
+        ax.set_visible(False)
+    for k in range(len(shown) - cols, len(shown)):  # the lowest panel of each column carries the time axis
+        axes.flat[k].xaxis.set_tick_params(labelbottom=True)
+        axes.flat[k].set_xlabel("ms since threshold touchdown", fontsize=8)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("vertical GRF (N)", fontsize=8)
+    which = f"{len(shown)} of the {n} stances shown; " if len(shown) < n else ""
+    caveats = fit_caveats(fit.result.converged, fit.result.reason, fit.impact.get("model_peak_N") is not None)
+    lines = [title, f"{which}pooled R^2 {fit.r2:.3f}, RMSE {fit.rmse_N:.0f} N ({fit.rmse_BW:.3f} BW)", *caveats]
+    fig.suptitle("\n".join(lines), fontsize=9)
+    _legend_box(fig, [Line2D([], [], ls="none", marker=".", color="0.15", label="measured samples of the stance"),
+                      Line2D([], [], color="C3", lw=1.3, label="its fitted model")],
+                loc="outside lower center", ncols=2)  # fmt: skip
     return fig
 
 
