@@ -250,3 +250,17 @@ def test_the_console_script_flushes_its_whole_output_before_it_ends(tmp_path):
     out = json.loads(done.stdout)
     assert out["impact_peak_N"] > 0 and out["inputs"]["t1"] == 0.05
     assert (tmp_path / "g.png").stat().st_size > 10_000
+
+
+def test_fig2b_shows_its_first_fitted_region_and_keeps_its_lines_in_the_axes(small_results):
+    """Issue 33 item 16: the touchdown region (about 2 mm of 90) is drawn in a zoomed inset where it
+    spans a good part of the width, and every fitted line ends inside the axes."""
+    fig = paper.figure_2b(small_results)
+    ax = fig.axes[0]
+    (inset,) = ax.child_axes
+    (k1, b1, lo1, hi1), _ = small_results.stiffness
+    x0, x1 = inset.get_xlim()
+    assert x0 <= 1e3 * lo1 and (1e3 * (hi1 - lo1)) / (x1 - x0) > 0.25
+    top = ax.get_ylim()[1]
+    fitted = [line for line in ax.lines if line.get_linestyle() in ("--", ":")]
+    assert len(fitted) == 2 and all(float(np.max(line.get_ydata())) <= top for line in fitted)

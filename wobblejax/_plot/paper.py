@@ -25,20 +25,38 @@ def figure_2a(r: Results):
 
 def figure_2b(r: Results):
     """GRF against m3's displacement over the loading phase; each region's fitted line drawn across
-    the region (black), over the stretch it was fitted to (grey band)."""
+    the region (black, cut at the top of the axes), over the stretch it was fitted to (grey band).
+    The first region (touchdown to the impact peak, a few mm of 90) is repeated in a zoomed inset so
+    that its fit can be seen. Returns the figure."""
     fig = plot_grf_displacement(r.hard, title="Fig. 2b: GRF vs m3 displacement, loading phase, hard shoe")
     ax = fig.axes[0]
     m = metrics(r.hard)
-    x3 = np.asarray(r.hard.states[: loading_end(r.hard, m) + 1, 2])
+    end = loading_end(r.hard, m)
+    x3 = np.asarray(r.hard.states[: end + 1, 2])
+    grf = np.asarray(r.hard.grf)[: end + 1]
     impact_x = float(np.interp(float(m.impact_time), np.asarray(r.hard.ts)[: len(x3)], x3))
+    top = 1.08 * float(np.max(grf))
     regions = ((0.0, impact_x), (r.stiffness[1][2], float(x3[-1])))  # touchdown to impact; on to the end
+    inset = ax.inset_axes([0.14, 0.63, 0.26, 0.31])  # above the dip, left of the second band
+    inset.plot(x3 * 1e3, grf, color="C3", lw=1.5)
     for (slope, intercept, lo, hi), (a, b), ls in zip(r.stiffness, regions, ("--", ":"), strict=True):
-        x = np.linspace(lo, hi, 20)
-        ax.plot(x * 1e3, slope * x + intercept, "-", color="0.5", lw=7, alpha=0.35, solid_capstyle="butt", zorder=1)
-        x = np.linspace(min(a, lo), max(b, hi), 40)
+        band = np.linspace(lo, hi, 20)
+        x = np.linspace(min(a, lo), max(b, hi), 200)
+        x = x[slope * x + intercept <= top]  # the line ends where it leaves the axes
+        for where in (ax, inset):
+            where.plot(band * 1e3, slope * band + intercept, "-", color="0.5", lw=7, alpha=0.35,
+                       solid_capstyle="butt", zorder=1)  # fmt: skip
         ax.plot(x * 1e3, slope * x + intercept, ls, color="k", lw=1.3, zorder=3,
                 label=f"slope {slope / 1e3:.0f} kN/m, fitted over {1e3 * lo:.1f}-{1e3 * hi:.1f} mm")  # fmt: skip
-    ax.set_ylim(0, 1.08 * float(np.max(np.asarray(r.hard.grf)[: loading_end(r.hard, m) + 1])))
+        inset.plot(x * 1e3, slope * x + intercept, ls, color="k", lw=1.1, zorder=3)
+    peak = float(m.impact_peak)
+    inset.set_xlim(0, 1.25 * impact_x * 1e3)
+    inset.set_ylim(0, 1.15 * peak)
+    inset.set_title("zoom: touchdown to the impact peak", fontsize=7)
+    inset.tick_params(labelsize=7)
+    inset.grid(alpha=0.3)
+    ax.indicate_inset_zoom(inset, edgecolor="0.4")
+    ax.set_ylim(0, top)
     ax.legend(frameon=False, fontsize=8, loc="lower right", title_fontsize=8,
               title=f"grey: the straight part (dF/dx3 varies by under a factor {STRAIGHT_FACTOR:g})")  # fmt: skip
     return fig
