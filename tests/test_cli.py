@@ -224,7 +224,8 @@ def test_fit_body_plot_keeps_the_data_above_the_fitted_line():
     from wobblejax._plot.fits import plot_fit
 
     ts = np.linspace(0.0, 0.05, 51)
-    fit = SimpleNamespace(ts=ts, grf=1e3 * np.sin(20 * ts), model_grf=1e3 * np.sin(20 * ts) + 1.0, rmse=1.0)
+    fit = SimpleNamespace(ts=ts, grf=1e3 * np.sin(20 * ts), model_grf=1e3 * np.sin(20 * ts) + 1.0, rmse=1.0,
+                          result=SimpleNamespace(converged=True, reason="converged"))  # fmt: skip
     fig = plot_fit(fit, "fit-body f.csv\nk1 = 6000 N/m")
     lines = {line.get_label(): line for line in fig.axes[0].lines}
     data, model = lines["measured"], next(v for k, v in lines.items() if k.startswith("fitted model"))
