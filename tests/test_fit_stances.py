@@ -159,9 +159,11 @@ def test_cli_identify_end_to_end_on_the_shipped_trial(tmp_path, capsys, monkeypa
     out = tmp_path / "report"
     args = ["identify", str(wj.example_trial()), "--rate", "300", "--vertical", "Fy", "--mass", "69",
             "--stances", "2", "--screen", "64", "--out", str(out)]  # fmt: skip
-    assert main(args) == 0
+    code = main(args)
     assert "wrote" in capsys.readouterr().out
     text = (out / "report.md").read_text()
+    # the exit rule of every fitting command: 1 when the fit stopped without converging (the report written)
+    assert code == (1 if "not on a convergence test" in text else 0)
     assert "## Verdict" in text and "R^2 over touchdown to the active peak" in text and "| k1 |" in text
     for name in ("stances.png", "fit.png", "ensemble.png"):
         assert f"]({name})" in text
