@@ -11,21 +11,24 @@ from __future__ import annotations
 
 import datetime
 import math
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from ._atomic import default_mode
+from ._atomic import check_report_folder, report_folder
 from ._lowpass import DEFAULT_LOWPASS_HZ
 from ._names import FIT_UNITS as UNITS
 from ._params import GRAVITY, Body
-from ._reproduce import check_output_dir
 from ._simulate import simulate
 
+#: The files of an identify report (a rerun into the folder replaces them whole).
+REPORT_FILES = ("report.md", "stances.png", "fit.png", "ensemble.png")
 R2_GOAL, PEAK_GOAL, TIME_GOAL = 0.95, 0.05, 0.003  # the issue's goals: R^2, impact peak (rel), time (s)
+
+
+def is_report_file(name: str) -> bool:
+    """A file of an identify report (``REPORT_FILES``)."""
+    return name in REPORT_FILES
 
 
 def _model_curve(body, shoe, area, v0, dt, t):
@@ -33,14 +36,16 @@ def _model_curve(body, shoe, area, v0, dt, t):
     return np.interp(t + dt, np.asarray(run.ts), np.asarray(run.grf))
 
 
-def _figures(found, fit, table_body, shoe, out: Path) -> dict:
+def _figures(found, fit, table_body, shoe, out: Path, name: str) -> dict:
+    """The report's three figures in ``out`` (``name``: the trial file's base name, for the titles);
+    returns their files and the ensemble comparison the text reads."""
     from ._plot import save_figure
     from ._plot.fits import plot_fitted_ensemble, plot_stance_fit
     from ._plot.stances import plot_stances
 
     files = {"stances": "stances.png", "fit": "fit.png", "ensemble": "ensemble.png"}
     save_figure(plot_stances(found, f"{len(found)} stances (threshold {found.threshold:g} N)"), out / files["stances"])
-    save_figure(plot_stance_fit(fit, f"{len(fit.stances_used)} stances fitted"), out / files["fit"])
+    save_figure(plot_stance_fit(fit, f"identify {name}: {len(fit.stances_used)} stances fitted"), out / files["fit"])
     t, mean, sd, _ = found.ensemble_curves()
     end = float(np.nanmean(found.metric("active_time_s")))
     keep = t <= end
@@ -52,7 +57,12 @@ def _figures(found, fit, table_body, shoe, out: Path) -> dict:
                                f"touchdown to the active peak; mean v0 {v0:.2f} m/s, offset {dt * 1e3:.1f} ms")
     save_figure(fig, out / files["ensemble"])
     r2 = lambda m: 1 - float(np.sum((m - mean) ** 2) / np.sum((mean - mean.mean()) ** 2))  # noqa: E731
-    return {"files": files, "r2_ensemble": r2(fitted), "r2_table": r2(table), "t": t, "mean": mean, "fitted": fitted}
+    summary = found.summary()
+    impact_all = {"n": summary["impact_peak_N"]["n"], "mean": summary["impact_peak_N"]["mean"],
+                  "time": summary["impact_time_s"]["mean"]}  # fmt: skip
+    return {"files": files, "r2_ensemble": r2(fitted), "r2_table": r2(table), "t": t, "mean": mean, "fitted": fitted,
+            "impact_all": impact_all, "impact_per_stance": found.metric("impact_peak_N"),
+            "filter": found.filter["kind"]}  # fmt: skip
 
 
 def _cannot_follow(ens) -> list[str]:
@@ -75,6 +85,56 @@ def _cannot_follow(ens) -> list[str]:
     return out
 
 
+def _mean_sd(summary: dict, scale: float, unit: str, digits: int = 0) -> str:
+    """``254 +- 6 ms`` from a ``Stances.summary()`` entry (SI values times ``scale``); one stance has no SD."""
+    mean = f"{summary['mean'] * scale:.{digits}f}"
+    if summary["sd"] is None:
+        return f"{mean} {unit} (one stance: no SD)"
+    return f"{mean} +- {summary['sd'] * scale:.{digits}f} {unit}"
+
+
+def _stance_list(picks) -> str:
+    """1-based stance numbers, as a reader counts them: ``1, 10, 19`` (the first 12, then how many more)."""
+    shown = ", ".join(str(k + 1) for k in picks[:12])
+    return shown + (f" and {len(picks) - 12} more" if len(picks) > 12 else "")
+
+
+def _opening(path, found, fit, mass: float) -> str:
+    """The report's first paragraph: the trial, its stances, the body mass and what was fitted, from the numbers."""
+    summary = found.summary()
+    bw = found.body_weight_N
+    weight = (f"body weight from whole strides {bw / GRAVITY:.1f} kg" if math.isfinite(bw)
+              else "no body weight from whole strides: fewer than 3 stances")  # fmt: skip
+    n, plural = len(fit.stances_used), "s" if len(found) != 1 else ""
+    return (
+        f"Generated {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC by `wobblejax identify` from "
+        f"`{path}`: {len(found)} full stance{plural} ({len(found.dropped)} cut off and dropped), contact time "
+        f"{_mean_sd(summary['contact_time_s'], 1e3, 'ms')} at {found.threshold:g} N; impact peaks and loading rates "
+        f"read after the {found.filter['kind']} (an impact peak in {summary['n_with_impact_peak']} of {len(found)}); "
+        f"body mass {mass:.1f} kg "
+        f"({weight}). Fitted: {n} stance{'s' if n != 1 else ''} (numbers {_stance_list(fit.stances_used)} of "
+        f"{len(found)}), each from touchdown to its active peak, free {', '.join(fit.names)} shared, v0 and "
+        f"touchdown offset per stance; {fit.screened} candidates screened by the whole curve (a global search), "
+        f"the best polished; {fit.result.iterations} iterations ({fit.result.reason})."
+    )
+
+
+def _impact_source(fit, ens) -> str:
+    """Which impact peak the verdict measures against, beside the one ``wobblejax stances`` reports."""
+    every = ens["impact_all"]
+    seen = [k for k in fit.stances_used if math.isfinite(_measured_peak(ens, k))]
+    return (f" The measured peak is the mean of the {len(seen)} of the {len(fit.stances_used)} fitted stances that "
+            f"have one (numbers {_stance_list(seen)}), after the {ens['filter']}, its time since first contact (the "
+            f"threshold crossing plus each stance's fitted offset); `wobblejax stances` reports the {every['n']} "
+            f"stances of the trial that have one, from the threshold crossing: {every['mean']:.0f} N at "
+            f"{every['time'] * 1e3:.1f} ms.")  # fmt: skip
+
+
+def _measured_peak(ens, k: int) -> float:
+    """The measured impact peak (N) of stance k (0-based; NaN where it has none)."""
+    return float(ens["impact_per_stance"][k])
+
+
 def _verdict(fit, ens) -> list[str]:
     imp = fit.impact
     lines = []
@@ -90,13 +150,14 @@ def _verdict(fit, ens) -> list[str]:
         lines.append(f"- The measured impact peak ({imp['measured_peak_N']:.0f} N at "
                      f"{imp['measured_time_s'] * 1e3:.1f} ms after first contact) has no counterpart: the fitted "
                      "model rises to the active peak without a distinct impact peak, so it follows the mean "
-                     "rise but not the impact transient.")  # fmt: skip
+                     "rise but not the impact transient." + _impact_source(fit, ens))  # fmt: skip
     else:
         ok = abs(imp["peak_error_rel"]) <= PEAK_GOAL and abs(imp["time_error_s"]) <= TIME_GOAL
         lines.append(f"- Impact peak: model {imp['model_peak_N']:.0f} N at {imp['model_time_s'] * 1e3:.1f} ms against "
                      f"{imp['measured_peak_N']:.0f} N at {imp['measured_time_s'] * 1e3:.1f} ms measured "
                      f"({100 * imp['peak_error_rel']:+.1f}%, {imp['time_error_s'] * 1e3:+.1f} ms): "
-                     f"{'within' if ok else 'outside'} the goal of 5% and 3 ms.")  # fmt: skip
+                     f"{'within' if ok else 'outside'} the goal of 5% and 3 ms."
+                     + _impact_source(fit, ens))  # fmt: skip
     pinned = [n for n in fit.names if n not in fit.poorly_determined]
     lines.append(f"- Pinned down (95% interval within a factor 2): {', '.join(pinned) or 'none'}; not pinned "
                  f"down: {', '.join(fit.poorly_determined) or 'none'}.")  # fmt: skip
@@ -108,37 +169,43 @@ def _verdict(fit, ens) -> list[str]:
 
 
 def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, threshold=20.0, which=10, free=None,
-             screen=2048, starts=3, window="active", lowpass=DEFAULT_LOWPASS_HZ, progress=None):  # fmt: skip
+             screen=2048, starts=3, window="active", lowpass=DEFAULT_LOWPASS_HZ, progress=None,
+             wait=None):  # fmt: skip
     """Identify a runner from a force-plate file and write ``out``/report.md with figures.
 
     ``which``: the stances fitted (a count spread over the trial, ``"all"`` or 0-based indices);
     ``lowpass``: the cutoff (Hz) of the zero-lag low-pass the measured impact peaks and loading rates
     are read after (None: raw samples; the fit itself fits the raw samples).
-    Returns ``(out, fit)``.
+    ``progress(message)`` is told each phase's end; ``wait(what)``, a context manager yielding a
+    :class:`wobblejax._progress.Line` (the command's ``busy``), shows the long phases while they run
+    (the fit, with the start it is at; the figures). Returns ``(out, fit)``.
     """
     from ._fit_stances import DEFAULT_FREE, fit_stances
     from ._forceplate import read_force_plate
+    from ._progress import waiting
     from ._stances import stances
 
     say = progress or (lambda message: None)
+    wait = wait or (lambda what: waiting(what, enabled=False))
     out = Path(out)
-    check_output_dir(out)
+    check_report_folder(out, is_report_file)
     trace = read_force_plate(path, rate=rate, vertical=vertical, unit=unit, body_mass=mass)
     found = stances(trace, threshold=threshold, mass=mass, lowpass=lowpass)
     say(f"{len(found)} stances")
     if mass is None and not math.isfinite(found.body_weight_N):
-        raise ValueError(f"{path}: give the body mass (--mass KG): with {len(found)} stance"
-                         f"{'s' if len(found) != 1 else ''} the body weight cannot be read from whole strides")  # fmt: skip
+        many = "s" if len(found) != 1 else ""
+        raise ValueError(f"{path}: give the body mass (--mass KG): with {len(found)} stance{many} the body weight "
+                         "cannot be read from whole strides")  # fmt: skip
     mass = mass if mass is not None else found.body_weight_N / GRAVITY
     table_body = Body.for_mass(mass)
-    fit = fit_stances(found, body=table_body, mass=mass, free=free or DEFAULT_FREE, which=which, screen=screen,
-                      starts=starts, window=window)  # fmt: skip
+    doing = f"screening {screen} candidates, then fitting" if screen else "fitting"
+    with wait(f"{doing} (a first run also compiles)") as line:
+        fit = fit_stances(found, body=table_body, mass=mass, free=free or DEFAULT_FREE, which=which, screen=screen,
+                          starts=starts, window=window, progress=line.steps("start"))  # fmt: skip
     say(f"fitted: R^2 {fit.r2:.3f}")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    os.chmod(tmp, default_mode(directory=True))
-    try:
-        ens = _figures(found, fit, table_body, fit.shoe, tmp)
+    with report_folder(out, is_report_file) as tmp:
+        with wait("drawing the figures (the model over the ensemble: two more solves)"):
+            ens = _figures(found, fit, table_body, fit.shoe, tmp, Path(path).name)
         files = ens["files"]
         rows = ["| parameter | fitted | 95% interval | Table 1 scaled | unit | pinned down |",
                 "|---|---|---|---|---|---|"]  # fmt: skip
@@ -148,21 +215,10 @@ def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, thresh
             interval = f"{lo:.4g} to {hi:.4g}" if math.isfinite(lo) and math.isfinite(hi) else "unbounded"
             rows.append(f"| {n} | {fit.values[n]:.4g} | {interval} | {float(ref):.4g} | {UNITS[n]} | "
                         f"{'no' if n in fit.poorly_determined else 'yes'} |")  # fmt: skip
-        summary = found.summary()
-        ct = summary["contact_time_s"]
         text = [
             "# A runner identified from their ground reaction force",
             "",
-            f"Generated {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC by `wobblejax identify` from "
-            f"`{path}`: {len(found)} full stances ({len(found.dropped)} cut off and dropped), contact time "
-            f"{ct['mean'] * 1e3:.0f} +- {ct['sd'] * 1e3:.0f} ms at {found.threshold:g} N; impact peaks and loading "
-            f"rates read after the {found.filter['kind']} (an impact peak in {summary['n_with_impact_peak']} of "
-            f"{len(found)} stances); body mass {mass:.1f} kg "
-            f"(body weight from whole strides {found.body_weight_N / GRAVITY:.1f} kg). Fitted: "
-            f"{len(fit.stances_used)} stances, each from touchdown to its active peak, free "
-            f"{', '.join(fit.names)} shared, v0 and touchdown offset per stance; {fit.screened} candidates "
-            f"screened by the whole curve (a global search), the best polished; {fit.result.iterations} "
-            f"iterations ({fit.result.reason}).",
+            _opening(path, found, fit, mass),
             "",
             "## Verdict",
             "",
@@ -190,11 +246,4 @@ def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, thresh
             *[f"- {note}" for note in _cannot_follow(ens) + fit.notes],
         ]
         (tmp / "report.md").write_text("\n".join(text) + "\n")
-        check_output_dir(out)
-        if out.exists():
-            shutil.rmtree(out)
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out, fit

@@ -1,4 +1,4 @@
-"""Helpers shared by the subcommands: model options, --set parsing, JSON, atomic writes.
+"""Helpers shared by the subcommands: model options, --set parsing, JSON, output files.
 
 Nothing here imports jax at module level: input is checked against ``wobblejax._names`` first.
 """
@@ -6,11 +6,13 @@ Nothing here imports jax at module level: input is checked against ``wobblejax._
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
 
 from .._atomic import atomic_path as atomic_path  # for the subcommands
+from .._atomic import check_output_file, landing
 from .._names import BODY_FIELDS, BODY_UNITS, SHOE_FIELDS, SHOE_UNITS, check_field, check_range
 
 
@@ -32,6 +34,30 @@ def add_model_arguments(parser: argparse.ArgumentParser, *, v0: bool = True, t1:
         parser.add_argument("--v0", type=finite_float("--v0"), default=0.6, help="touchdown velocity, m/s (0.6)")
     if t1:
         parser.add_argument("--t1", type=_t1, default=0.25, help="simulated time, s (0.25)")
+
+
+#: The output-file options of every command (argparse dest) and the suffix each file must have (None: any).
+OUTPUT_FILES = {"csv": None, "plot": ".png", "grf_plot": ".png"}
+
+
+@contextlib.contextmanager
+def outputs(args):
+    """Every output file a command was given (``OUTPUT_FILES``) checked before its work, then the block
+    (the command) run with those files landing together: each written beside its name and all moved
+    into place at the end, or none if the command fails (``wobblejax._atomic.landing``). A path that
+    is a FIFO, a device, a socket or a directory, or a link to one (``/dev/stdout`` included: print
+    with ``--json`` instead), is refused (ValueError, exit 2), never replaced; a link to a regular
+    file is written through. Report and store folders (``--out``) are checked by their commands."""
+    given = {f"--{name.replace('_', '-')}": getattr(args, name) for name in OUTPUT_FILES if getattr(args, name, None)}
+    targets = {}
+    for option, path in given.items():
+        target = check_output_file(path, suffix=OUTPUT_FILES[option[2:].replace("-", "_")])
+        if target in targets.values():
+            twin = next(o for o, t in targets.items() if t == target)
+            raise UserError(f"{twin} and {option} name the same file ({path}); give each its own")
+        targets[option] = target
+    with landing(targets.values()):
+        yield
 
 
 def busy(args, what: str):
@@ -186,11 +212,12 @@ def print_json(obj) -> None:
 UNDETERMINED_FACTOR = 1e6
 
 
-def determined(result) -> list[str]:
-    """The free parameters of a ``FitResult`` that the data determine: identifiable (Fisher information),
-    with a finite 95% interval spanning at most ``UNDETERMINED_FACTOR`` (for positive parameters)."""
+def determined(result, names=None) -> list[str]:
+    """The parameters among ``names`` (default: every free parameter of the ``FitResult``) that the
+    data determine: identifiable (Fisher information), with a finite 95% interval spanning at most
+    ``UNDETERMINED_FACTOR`` (for positive parameters)."""
     out = []
-    for n in result.names:
+    for n in result.names if names is None else names:
         lo, hi = result.ci95[n]
         if not (result.identifiable[n] and math.isfinite(lo) and math.isfinite(hi)):
             continue
@@ -202,11 +229,21 @@ def determined(result) -> list[str]:
     return out
 
 
-def fit_status(result, command: str) -> int:
-    """Exit status of a fit command: 0 for a converged fit that determines at least one free
-    parameter; else 1, with a line on stderr when none is determined."""
-    if not determined(result):
-        print(f"wobblejax {command}: error: no free parameter is determined by these data (every 95% interval "
-              f"is infinite or spans a factor over {UNDETERMINED_FACTOR:g})", file=sys.stderr)  # fmt: skip
-        return 1
-    return 0 if result.converged else 1
+def fit_status(result, command: str, names=None) -> int:
+    """The exit status of every fitting command (``fit-shoe``, ``fit-body``, ``identify``), one rule:
+    0 when the fit converged and the data determine at least one of ``names`` (the parameters the
+    user asked for: a stance fit's shared ones, not its per-stance v0 and offsets; default every free
+    parameter); 1 when it ran but did not converge or determines none of them, with the reasons on one
+    line of stderr (the results are printed or written all the same). Bad input is exit 2, raised
+    before any fit (``UserError``)."""
+    reasons = []
+    if not result.converged:
+        reasons.append(f"the fit did not converge (its best start stopped on '{result.reason}' after "
+                       f"{result.iterations} iterations)")  # fmt: skip
+    if not determined(result, names):
+        which = "no free parameter" if names is None else f"none of {', '.join(names)}"
+        reasons.append(f"{which} is determined by these data (every 95% interval is infinite or spans a "
+                       f"factor over {UNDETERMINED_FACTOR:g})")  # fmt: skip
+    if reasons:
+        print(f"wobblejax {command}: error: {'; '.join(reasons)}; exit status 1", file=sys.stderr)
+    return 1 if reasons else 0
