@@ -125,3 +125,30 @@ def test_a_short_cut_off_stance_at_the_end_is_reported(tmp_path):
     path = _write(tmp_path, "cut.txt", LINES[: start + 15])  # the last stance's first 50 ms
     found = wj.stances(wj.read_force_plate(path, rate=300, vertical="Fy"))
     assert any("cut off at the end" in w and "shorter than 100 ms" in w for w in found.warnings), found.warnings
+
+
+def test_the_force_plate_commands_share_their_reader_options():
+    """stances, fit-body and identify read a file by one set of options (issue 30, point 4)."""
+    from wobblejax.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    shared = {"--rate", "--vertical", "--time", "--unit", "--mass", "--plate", "--lowpass", "--threshold", "--release"}
+    for name in ("stances", "fit-body", "identify"):
+        options = {o for a in sub.choices[name]._actions for o in a.option_strings}
+        assert shared <= options, (name, shared - options)
+    fit_body = sub.choices["fit-body"].parse_args(["f.csv", "--body-mass", "75"])
+    assert fit_body.mass == 75.0  # the old name of --mass in the single-curve path still works
+
+
+def test_identify_reads_with_the_shared_options(tmp_path, capsys):
+    """identify takes --time and --release as stances does: a renamed time column and a release level reach the reader."""
+    renamed = _write(tmp_path, "renamed.txt", ["Sample\t" + "\t".join(LINES[0].split("\t")[1:])] + LINES[1:])
+    code = main(["identify", str(renamed), "--rate", "300", "--vertical", "Fy", "--mass", "69", "--time", "Nope",
+                 "--out", str(tmp_path / "out")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and "no column 'Nope'" in err and not (tmp_path / "out").exists()
+    code = main(["identify", str(TRIAL), "--rate", "300", "--vertical", "Fy", "--release", "30",
+                 "--out", str(tmp_path / "out")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and "release" in err and not (tmp_path / "out").exists()

@@ -168,11 +168,14 @@ def _verdict(fit, ens) -> list[str]:
     return lines
 
 
-def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, threshold=20.0, which=10, free=None,
+def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, threshold=20.0, release=None,
+             time_column=None, plate=1, which=10, free=None,
              screen=2048, starts=3, window="active", lowpass=DEFAULT_LOWPASS_HZ, progress=None,
              wait=None):  # fmt: skip
     """Identify a runner from a force-plate file and write ``out``/report.md with figures.
 
+    ``rate``, ``vertical``, ``time_column``, ``unit``, ``plate``: as :func:`wobblejax.read_force_plate`
+    (its ``time``); ``threshold``, ``release``, ``mass``: as :func:`wobblejax.stances`.
     ``which``: the stances fitted (a count spread over the trial, ``"all"`` or 0-based indices);
     ``lowpass``: the cutoff (Hz) of the zero-lag low-pass the measured impact peaks and loading rates
     are read after (None: raw samples; the fit itself fits the raw samples).
@@ -189,8 +192,9 @@ def identify(path, out, *, rate=None, vertical=None, unit="N", mass=None, thresh
     wait = wait or (lambda what: waiting(what, enabled=False))
     out = Path(out)
     check_report_folder(out, is_report_file)
-    trace = read_force_plate(path, rate=rate, vertical=vertical, unit=unit, body_mass=mass)
-    found = stances(trace, threshold=threshold, mass=mass, lowpass=lowpass)
+    trace = read_force_plate(path, rate=rate, vertical=vertical, time=time_column, unit=unit, body_mass=mass,
+                             plate=plate)  # fmt: skip
+    found = stances(trace, threshold=threshold, release=release, mass=mass, lowpass=lowpass)
     say(f"{len(found)} stances")
     if mass is None and not math.isfinite(found.body_weight_N):
         many = "s" if len(found) != 1 else ""

@@ -35,8 +35,10 @@ def lowpass_inputs(args) -> dict:
     return {"lowpass_hz__Hz": args.lowpass, "lowpass_order": 4 if args.lowpass is not None else None}
 
 
-def add_reader_arguments(parser, *, threshold: bool = True) -> None:
-    """--rate, --vertical, --time, --unit, --mass, --plate, --lowpass (and --threshold, --release)."""
+def add_reader_arguments(parser, *, threshold: float | None = 20.0, threshold_help: str | None = None) -> None:
+    """The options of every command that reads a force-plate file (stances, fit-body, identify, study):
+    --rate, --vertical, --time, --unit, --mass, --plate, --lowpass, --threshold (default ``threshold`` N)
+    and --release."""
     parser.add_argument("--rate", type=finite_float("--rate"), help="sampling rate (Hz): needed when the time "
                         "column counts samples; checked against a time column in s or ms")  # fmt: skip
     parser.add_argument("--vertical", metavar="NAME", help="the vertical force column (e.g. Fy, Fz, ground_force_vy)")
@@ -46,11 +48,10 @@ def add_reader_arguments(parser, *, threshold: bool = True) -> None:
                         "body-weight check, and the body scaled from Table 1")  # fmt: skip
     parser.add_argument("--plate", type=int, default=1, help="C3D force platform, 1-based (default 1)")
     add_lowpass_argument(parser)
-    if threshold:
-        parser.add_argument("--threshold", type=finite_float("--threshold"), default=20.0,
-                            help="touchdown level (N, default 20)")  # fmt: skip
-        parser.add_argument("--release", type=finite_float("--release"),
-                            help="toe-off level (N, default the threshold; lower for hysteresis)")  # fmt: skip
+    parser.add_argument("--threshold", type=finite_float("--threshold"), default=threshold,
+                        help=threshold_help or f"touchdown level (N, default {threshold:g})")  # fmt: skip
+    parser.add_argument("--release", type=finite_float("--release"),
+                        help="toe-off level (N, default the threshold; lower for hysteresis)")  # fmt: skip
 
 
 def read_trace(args):
@@ -67,8 +68,10 @@ def read_trace(args):
         raise UserError(str(err)) from None
 
 
-def read_stances(args):
+def read_stances(args, threshold: float = 20.0):
+    """The stances of ``args.file`` by the shared options (``threshold`` where --threshold was not given)."""
     from .._stances import stances
 
-    return stances(read_trace(args), threshold=args.threshold, release=args.release, mass=args.mass,
+    level = threshold if args.threshold is None else args.threshold
+    return stances(read_trace(args), threshold=level, release=args.release, mass=args.mass,
                    lowpass=args.lowpass)  # fmt: skip

@@ -7,6 +7,7 @@ results are still printed; the reasons on one line of stderr), 2 for bad input (
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 from pathlib import Path
@@ -23,7 +24,7 @@ from ._common import (
     parse_assignments,
     print_json,
 )
-from ._forceplate_args import add_lowpass_argument, lowpass_inputs
+from ._forceplate_args import add_reader_arguments, lowpass_inputs, read_stances
 
 NAME = "fit-body"
 HELP = (
@@ -43,26 +44,20 @@ def add_arguments(parser) -> None:
         f"{names})"
     )
     parser.add_argument("--fit-v0", action="store_true", help="also fit the touchdown velocity v0 (m/s)")
-    parser.add_argument("--body-mass", type=finite_float("--body-mass"), help="body mass (kg), for force_BW columns")
-    parser.add_argument("--plate", type=int, default=1, help="C3D force platform, 1-based (default 1)")
-    parser.add_argument("--threshold", type=finite_float("--threshold"),
-                        help="contact threshold (N): keep the first stance phase and re-time it from touchdown "
-                             "(default: 20 N for C3D; CSV times are taken as time since touchdown)")  # fmt: skip
+    add_reader_arguments(parser, threshold=None, threshold_help="touchdown level (N): with --stances 20 by default; "
+                         "for one curve, keep its first stance phase and re-time it from touchdown (default: 20 N "
+                         "for C3D; CSV times are taken as time since touchdown)")  # fmt: skip
+    # the single-curve path's name for --mass (a force_BW column's body mass), kept so old command lines run
+    parser.add_argument("--body-mass", dest="mass", type=finite_float("--body-mass"), help=argparse.SUPPRESS)
     parser.add_argument("--stances", help="fit several stances of a force-plate file at once: 'all', a count "
                         "(spread over the trial) or a list of 1-based indices (1,5,9); per-stance v0 and "
                         "touchdown offset are fitted as nuisances")  # fmt: skip
-    parser.add_argument("--rate", type=finite_float("--rate"), help="sampling rate (Hz), for a sample-index column")
-    parser.add_argument("--vertical", metavar="NAME", help="vertical force column of a force-plate file (e.g. Fy)")
-    parser.add_argument("--unit", choices=("N", "kN", "BW"), default="N", help="force unit of a force-plate file")
-    parser.add_argument("--mass", type=finite_float("--mass"), help="body mass (kg): Table 1 scaled to it "
-                        "(Body.for_mass), the body-weight check, BW units")  # fmt: skip
     parser.add_argument("--window", type=finite_float("--window"), help="with --stances: fit each stance from "
                         "touchdown to this time (s) instead of to its active peak")  # fmt: skip
     parser.add_argument("--screen", type=int, default=2048, help="with --stances: candidates screened in one batch "
                         "before the fit loop polishes the best --starts (2048)")  # fmt: skip
     parser.add_argument("--starts", type=int, default=DEFAULT_STARTS,
                         help=f"number of starts of the multi-start fit ({DEFAULT_STARTS})")  # fmt: skip
-    add_lowpass_argument(parser)
     parser.add_argument("--json", action="store_true", help="print the fit as one JSON object")
     parser.add_argument("--plot", metavar="PNG", help="write a plot of data and fitted GRF")
 
@@ -87,7 +82,7 @@ def _read_trace(args):
         return trim_to_contact(ts, force, threshold=20.0 if args.threshold is None else args.threshold)
     from .._io import read_grf_csv
 
-    curve = read_grf_csv(path, body_mass=args.body_mass)
+    curve = read_grf_csv(path, body_mass=args.mass)
     import numpy as np
 
     ts, force = np.asarray(curve.time, float), np.asarray(curve.force, float)
@@ -124,18 +119,13 @@ def parse_stances(text: str):
 
 def run_stances(args, free) -> int:
     from .._fit_stances import DEFAULT_FREE, fit_stances
-    from .._forceplate import read_force_plate
     from .._names import FIT_UNITS as UNITS
     from .._params import Body
-    from .._stances import stances
 
     if args.mass is not None and not args.mass > 0:
         raise UserError(f"--mass must be > 0 kg, got {args.mass:g}")
     which = parse_stances(args.stances or "all")
-    trace = read_force_plate(args.file, rate=args.rate, vertical=args.vertical, unit=args.unit, body_mass=args.mass,
-                             plate=args.plate)  # fmt: skip
-    found = stances(trace, threshold=20.0 if args.threshold is None else args.threshold, mass=args.mass,
-                    lowpass=args.lowpass)  # fmt: skip
+    found = read_stances(args)
     _, shoe = model_from_args(args)
     changes = {k: v for k, v in parse_assignments(args.set).items() if k in Body.FIELDS}
     if args.mass is None and not math.isfinite(found.body_weight_N):
@@ -160,7 +150,8 @@ def run_stances(args, free) -> int:
                             fixed={n: UNITS.get(n, "") for n in out["fixed"]})  # fmt: skip
         inputs = {"file": str(args.file), "free": list(free or DEFAULT_FREE), "stances": args.stances or "all",
                   "rate__Hz": args.rate, "vertical": args.vertical, "unit": args.unit, "mass__kg": mass,
-                  "threshold__N": 20.0 if args.threshold is None else args.threshold, "window__s": args.window,
+                  "threshold__N": found.threshold, "release__N": found.release, "time": args.time,
+                  "plate": args.plate, "window__s": args.window,
                   "screen": args.screen, "starts": args.starts, "area": 2.0, **_model_tolerances(),
                   **lowpass_inputs(args)}  # fmt: skip
         print_json({**out, "inputs": inputs_record(body, shoe, **inputs)})
@@ -222,8 +213,8 @@ def run(args) -> int:
         raise UserError(f"--free: unknown parameter {unknown[0]!r} (known: {', '.join(FITTABLE)})")
     if args.starts < 1:
         raise UserError(f"--starts must be >= 1, got {args.starts}")
-    if args.body_mass is not None and not args.body_mass > 0:
-        raise UserError(f"--body-mass must be > 0 kg, got {args.body_mass:g}")
+    if args.mass is not None and not args.mass > 0:
+        raise UserError(f"--mass must be > 0 kg, got {args.mass:g}")
     if args.threshold is not None and not args.threshold >= 0:
         raise UserError(f"--threshold must be >= 0 N, got {args.threshold:g}")
     body, shoe = model_from_args(args)
@@ -245,7 +236,7 @@ def run(args) -> int:
         fixed_units = {n: UNITS[n] for n in fit.result.fixed}
         out["units"].update(rmse_N="N", residual_sd_N="N", wall_time_s="s", fixed=fixed_units)
         inputs = {"file": str(args.file), "free": list(free), "fit_v0": args.fit_v0, "v0__m/s": args.v0,
-                  "area": 2.0, "starts": args.starts, "threshold__N": args.threshold, "body_mass__kg": args.body_mass,
+                  "area": 2.0, "starts": args.starts, "threshold__N": args.threshold, "body_mass__kg": args.mass,
                   **_model_tolerances()}
         print_json({**out, "inputs": inputs_record(body, shoe, **inputs)})  # fmt: skip
         for warning in fit.warnings:

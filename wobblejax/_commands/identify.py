@@ -10,8 +10,8 @@ from __future__ import annotations
 import sys
 import time
 
-from ._common import UserError, busy, finite_float, fit_status
-from ._forceplate_args import add_lowpass_argument
+from ._common import UserError, busy, fit_status
+from ._forceplate_args import add_reader_arguments
 
 NAME = "identify"
 HELP = "identify a runner from a force-plate file: stances, multi-stance body fit, report.md with figures"
@@ -22,18 +22,13 @@ def add_arguments(parser) -> None:
     from .fit_body import DEFAULT_STARTS
 
     parser.add_argument("file", help="force-plate file: delimited text, .mot/.sto, CSV or C3D")
-    parser.add_argument("--rate", type=finite_float("--rate"), help="sampling rate (Hz), for a sample-index column")
-    parser.add_argument("--vertical", metavar="NAME", help="vertical force column (e.g. Fy)")
-    parser.add_argument("--unit", choices=("N", "kN", "BW"), default="N", help="force unit (N)")
-    parser.add_argument("--mass", type=finite_float("--mass"), help="body mass (kg)")
-    parser.add_argument("--threshold", type=finite_float("--threshold"), default=20.0, help="touchdown level (N, 20)")
+    add_reader_arguments(parser)
     parser.add_argument("--stances", default="10", help="stances fitted: a count spread over the trial (10) or 'all'")
     parser.add_argument("--screen", type=int, default=2048,
                         help="candidates screened by the whole curve before the fit loop polishes the best --starts; "
                              "0: no screen (2048)")  # fmt: skip
     parser.add_argument("--starts", type=int, default=DEFAULT_STARTS,
                         help=f"starts the fit loop polishes, as in fit-body ({DEFAULT_STARTS})")  # fmt: skip
-    add_lowpass_argument(parser)
     parser.add_argument("--out", default=OUT, metavar="DIR", help=f"output folder ({OUT})")
 
 
@@ -54,7 +49,8 @@ def run(args) -> int:
         print(f"[{time.perf_counter() - start:5.1f} s] {message}", file=sys.stderr, flush=True)
 
     out, fit = identify(args.file, args.out, rate=args.rate, vertical=args.vertical, unit=args.unit, mass=args.mass,
-                        threshold=args.threshold, which=which, screen=args.screen, starts=args.starts,
+                        threshold=args.threshold, release=args.release, time_column=args.time, plate=args.plate,
+                        which=which, screen=args.screen, starts=args.starts,
                         lowpass=args.lowpass, progress=progress, wait=lambda what: busy(args, what))  # fmt: skip
     print(f"wrote {out}/report.md: R^2 {fit.r2:.3f} over {len(fit.stances_used)} stances, RMSE {fit.rmse_BW:.3f} BW")
     return fit_status(fit.result, "identify", fit.names)
