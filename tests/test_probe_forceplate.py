@@ -142,7 +142,7 @@ def test_the_force_plate_commands_share_their_reader_options():
 
 
 def test_identify_reads_with_the_shared_options(tmp_path, capsys):
-    """identify takes --time and --release as stances does: a renamed time column and a release level reach the reader."""
+    """identify takes --time and --release as stances does: both reach the reader."""
     renamed = _write(tmp_path, "renamed.txt", ["Sample\t" + "\t".join(LINES[0].split("\t")[1:])] + LINES[1:])
     code = main(["identify", str(renamed), "--rate", "300", "--vertical", "Fy", "--mass", "69", "--time", "Nope",
                  "--out", str(tmp_path / "out")])  # fmt: skip
