@@ -28,10 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ._names import MIN_SAMPLES
 from ._params import GRAVITY
 
-#: Fewest samples a force-plate trace may have.
-MIN_SAMPLES = 8
 #: Relative disagreement allowed between ``rate`` and the rate of a time column.
 RATE_TOLERANCE = 0.01
 #: Slowest plausible rate (Hz) of a force plate: a time column in s slower than this is refused.
