@@ -152,3 +152,17 @@ def test_identify_reads_with_the_shared_options(tmp_path, capsys):
                  "--out", str(tmp_path / "out")])  # fmt: skip
     err = capsys.readouterr().err
     assert code == 2 and "release" in err and not (tmp_path / "out").exists()
+
+
+def test_a_closed_pipe_ends_a_command_quietly():
+    """`wobblejax stances ... --json | head -c 100` (an output larger than the pipe's buffer): no 'error:
+    Broken pipe' line, the shell's status for SIGPIPE."""
+    import subprocess
+    import sys
+
+    cli = [sys.executable, "-c", "from wobblejax.cli import main; raise SystemExit(main())"]
+    run = subprocess.run(" ".join([*(f"'{c}'" for c in cli), "stances", f"'{TRIAL}'", "--rate", "300",
+                                   "--vertical", "Fy", "--json", "| head -c 100; exit ${PIPESTATUS[0]}"]),
+                         shell=True, executable="/bin/bash", capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert run.stdout.startswith("{") and "error" not in run.stderr, run.stderr
+    assert run.returncode == 141

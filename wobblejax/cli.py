@@ -102,6 +102,10 @@ def _main(argv: list[str] | None) -> int:
         # files land together at the end: a failure leaves none of them written.
         with outputs(args):
             return int(args._run(args) or 0)
+    except BrokenPipeError:
+        # the reader of stdout has gone (`... | head`): stop quietly, as a Unix filter does (128 + SIGPIPE)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except (UserError, ValueError, OSError) as err:
         print(f"wobblejax {args.command}: error: {err}", file=sys.stderr)
         return 2
