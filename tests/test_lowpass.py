@@ -222,3 +222,7 @@ def test_every_output_says_the_filter(tmp_path, capsys):
     assert [s["contact_time_s"] for s in raw["stances"]] == [s["contact_time_s"] for s in out["stances"]]
     assert main(["stances", path, "--rate", "300", "--vertical", "Fy"]) == 0
     assert "low-pass 50 Hz" in capsys.readouterr().out
+    table = tmp_path / "st.csv"
+    assert main(["stances", path, "--rate", "300", "--vertical", "Fy", "--csv", str(table)]) == 0
+    header, first = table.read_text().splitlines()[:2]
+    assert header.endswith("lowpass_hz,lowpass_order") and first.endswith(",50,4")

@@ -27,15 +27,18 @@ def add_arguments(parser) -> None:
 
 
 def write_csv(result, path) -> None:
-    """One row per stance: SI columns, then the body-weight columns (``BW_KEYS``) where a body weight is known."""
+    """One row per stance: SI columns, then the body-weight columns (``BW_KEYS``) where a body weight is known,
+    and the filter the metrics were read after (``lowpass_hz``, empty for raw samples; ``lowpass_order``)."""
     bw = result.bw_N
     keys = CSV_KEYS + (tuple(BW_KEYS.values()) if np.isfinite(bw) else ())
+    cutoff = "" if result.lowpass_hz is None else f"{result.lowpass_hz:g}"
+    order = "" if result.lowpass_order is None else str(result.lowpass_order)
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(("stance",) + keys)
+        writer.writerow(("stance",) + keys + ("lowpass_hz", "lowpass_order"))
         for s in result:
             d = s.to_dict(bw)
-            writer.writerow([s.index + 1] + [f"{d[k]:.6g}" for k in keys])
+            writer.writerow([s.index + 1] + [f"{d[k]:.6g}" for k in keys] + [cutoff, order])
 
 
 def run(args) -> int:
