@@ -177,7 +177,7 @@ def run_stances(args, free) -> int:
                   f"model {imp['model_peak_N']:.0f} N ({100 * imp['peak_error_rel']:+.1f}%) at "
                   f"{imp['model_time_s'] * 1e3:.1f} ms ({imp['time_error_s'] * 1e3:+.1f} ms)")  # fmt: skip
         print(f"measured impact peaks read after the {found.filter['kind']} (an impact peak in "
-              f"{found.summary()['n_with_impact_peak']} of {len(found)} stances); the fit fits the raw samples")  # fmt: skip
+              f"{found.summary()['n_with_impact_peak']} of {len(found)} stances); the fit fits the raw samples")
         for note in fit.notes:
             print(f"note: {note}")
     for n in fit.poorly_determined:
