@@ -41,6 +41,7 @@ _EXPORTS = {
     **dict.fromkeys(("GrfCurve", "PendulumCurve", "read_grf_csv", "read_pendulum_csv"), "_io"),
     **dict.fromkeys(("METRIC_KEYS", "metrics"), "_metrics"),
     **dict.fromkeys(("STATE_NAMES", "total_energy", "touchdown_state", "vector_field"), "_model"),
+    **dict.fromkeys(("MODELS", "Model", "get_model", "register_model"), "models"),
     **dict.fromkeys(("PARAMETERS",), "_names"),
     **dict.fromkeys(("GRAVITY", "Body", "Shoe", "replace"), "_params"),
     **dict.fromkeys(("PendulumRun", "pendulum"), "_pendulum"),
@@ -56,13 +57,15 @@ __all__ = sorted(_EXPORTS)
 
 
 def __getattr__(name: str):
+    if name == "models":  # the subpackage of models and their registry (wj.models.MODELS)
+        return _importlib.import_module("wobblejax.models")
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'wobblejax' has no attribute {name!r}")
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    value = getattr(_importlib.import_module(f"wobblejax.{module}"), name)
+    value = getattr(_importlib.import_module(f"wobblejax.{module}"), "register" if name == "register_model" else name)
     globals()[name] = value  # later look-ups skip this function
     return value
 

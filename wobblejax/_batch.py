@@ -1,10 +1,11 @@
 """The batch integrator: every member's adaptive Tsit5 solve in one fused, elementwise loop.
 
-The state of a batch is a struct of arrays: each of the 8 state components, t and the end of the
-next step a ``(B,)`` array (the state an ``(8, B)`` array, one contiguous row per component). One
-``lax.while_loop`` runs the package's own Tsit5 step (``_solver.Tsit5``, diffrax's tableau; the
-vector field and contact law of ``_model`` and ``_contact``, called on ``(B,)`` arrays, their
-logarithms by ``_log.log_positive``), the error norm written out, diffrax's ``PIDController`` rule
+The state of a batch is a struct of arrays: each of the model's n state components (8 for Liu &
+Nigg 2000), t and the end of the next step a ``(B,)`` array (the state an ``(n, B)`` array, one
+contiguous row per component). One ``lax.while_loop`` runs the package's own Tsit5 step
+(``_solver.Tsit5``, diffrax's tableau; the model's vector field and the contact law of ``_contact``,
+called on ``(B,)`` arrays, their logarithms by ``_log.log_positive``; any model on the seam of
+``wobblejax.models``), the error norm written out, diffrax's ``PIDController`` rule
 (an I controller: its defaults; its power as an exp and that log) and the
 accept/reject ``where`` of every member at once: a few fused kernels an iteration, no step buffer.
 
@@ -56,38 +57,42 @@ from ._metrics import (
     _series,
     _take_off_in,
 )
-from ._model import ground_force, vector_field
 from ._names import MAX_RECORD_ROWS as MAX_RECORD_ROWS  # the record of the rise (sizes in _names)
 from ._names import RECORD_ROWS as RECORD_ROWS
-from ._params import Body, Shoe, unchecked
+from ._params import Shoe
 from ._simulate import INITIAL_STEP, Run
 from ._solver import Tsit5
+from .models import DEFAULT, Model
 
 #: rtol factor of the rise to the impact peak (until it is found, or 50 ms): the maximum loading
 #: rate is dF/dt near the x^d singularity of touchdown, more sensitive to the state's error than any
 #: other metric (for 1% more steps; the evidence: benchmarks/RESULTS.md, note 17).
 RISE_RTOL = 0.1
 _CONTROLLER = diffrax.PIDController(rtol=0.0, atol=0.0)  # its defaults: safety, factormin, factormax
-_ERROR_ORDER = Tsit5().error_order(diffrax.ODETerm(vector_field))  # 5, as diffrax's controller uses
-_TERM = diffrax.ODETerm(vector_field)
-#: The loop's vector field: the same equations, their logarithms by ``_log.log_positive``, ~4x faster
-#: than XLA's on the CPU (the loop 1.23x faster). Not in the refinement, ``simulate`` or the metrics:
-#: it is ~45 operations where XLA's log is one, and in every vector field of those larger programs it
-#: made them ~1.5x longer to compile and to load from the store (benchmarks/RESULTS.md, note 22).
-_loop_field = functools.partial(vector_field, log=log_positive)
-_LOOP_TERM = diffrax.ODETerm(_loop_field)
+_ERROR_ORDER = Tsit5().error_order(diffrax.ODETerm(DEFAULT.vector_field))  # 5 (any term), as diffrax's controller
+
+
+def _loop_term(model: Model) -> diffrax.ODETerm:
+    """The loop's vector field: the model's equations, their logarithms by ``_log.log_positive``, ~4x
+    faster than XLA's on the CPU (the loop 1.23x faster). Not in the refinement, ``simulate`` or the
+    metrics: it is ~45 operations where XLA's log is one, and in every vector field of those larger
+    programs it made them ~1.5x longer to compile and to load from the store (benchmarks/RESULTS.md,
+    note 22)."""
+    return diffrax.ODETerm(functools.partial(model.vector_field, log=log_positive))
+
 #: Outputs of the batch, per member, in this order.
 OUTPUTS = ("impact_peak", "impact_time", "active_peak", "active_time", "loading_rate", "max_loading_rate",
            "contact_time", "has_impact_peak", "has_active_peak", "took_off", "status", "num_steps", "short")  # fmt: skip
 
 
-def _force_and_rate(y, k, shoe, area):
-    """F (N) and dF/dt (N/s) along the flow at states y (8, B) with derivatives k = f(y) (8, B).
+def _force_and_rate(y, k, shoe, area, model: Model):
+    """F (N) and dF/dt (N/s) along the flow at states y (n, B) with derivatives k = f(y) (n, B).
 
-    y is unpacked as ``vector_field`` unpacks it, so that XLA merges this F with the one the step's
-    last stage computed at the same state (one set of logs and exps)."""
-    x1, _, _, _, v1, _, _, _ = y
-    dx1, _, _, _, dv1, _, _, _ = k
+    The contact point is read as the model's vector field reads it (``Model.contact_point``), so that
+    XLA merges this F with the one the step's last stage computed at the same state (one set of logs
+    and exps)."""
+    x1, v1 = model.contact_point(y)
+    dx1, dv1 = model.contact_point(k)
     return jax.jvp(lambda x, v: contact_force(x, v, shoe, area, log=log_positive), (x1, v1), (dx1, dv1))
 
 
@@ -117,21 +122,24 @@ def _found(mask, new, old):
 
 
 @eqx.debug.assert_max_traces(max_traces=None)  # counts its traces: eqx.debug.get_num_traces(_loop)
-def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
-    """Integrate a (local) batch from touchdown to t1 (s); returns the outputs of ``OUTPUTS``."""
-    body, shoe = unchecked(values)  # (B,) leaves; bad values become status 1 in the loop
+def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int, model: Model = DEFAULT):
+    """Integrate a (local) batch of ``model`` from touchdown to t1 (s); returns the outputs of ``OUTPUTS``."""
+    body, shoe = model.unchecked(values)  # (B,) leaves; bad values become status 1 in the loop
     v0 = values["v0"]
     n = v0.shape[0]
+    size = len(model.state_names)
     # Invalid members (status 1) are solved with the defaults so that they do not spin on NaNs.
-    invalid = body.invalid() | shoe.invalid() | ~(v0 >= 0) | ~jnp.isfinite(v0) | ~(area > 0) | ~jnp.isfinite(area)
-    body = jax.tree_util.tree_map(lambda x, d: jnp.where(invalid, d, x), body, Body())
+    invalid = (model.body_invalid(body) | shoe.invalid() | ~(v0 >= 0) | ~jnp.isfinite(v0) | ~(area > 0)
+               | ~jnp.isfinite(area))  # fmt: skip
+    body = jax.tree_util.tree_map(lambda x, d: jnp.where(invalid, d, x), body, model.default_body())
     shoe = jax.tree_util.tree_map(lambda x, d: jnp.where(invalid, d, x), shoe, Shoe.hard())
     v0 = jnp.where(invalid, 0.6, v0)
     args = (body, shoe, area)
     zero = jnp.zeros(n)
-    y = jnp.stack([zero] * 4 + [v0] * 4)  # touchdown (section 2), as _model.touchdown_state: (8, B)
-    k = _loop_field(0.0, y, args)
-    f, df = _force_and_rate(y, k, shoe, area)
+    y = jnp.moveaxis(model.touchdown_state(v0), -1, 0)  # touchdown: (n, B)
+    term = _loop_term(model)
+    k = term.vector_field(0.0, y, args)
+    f, df = _force_and_rate(y, k, shoe, area, model)
     solver = Tsit5()
     # diffrax rounds a step end within 100 ulp of t1 to t1 (_integrate._clip_to_end).
     t1_floor = float(t1)
@@ -139,8 +147,8 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
         t1_floor = float(np.nextafter(t1_floor, -np.inf))
     false = jnp.zeros(n, bool)
     # The record of the rise, one row (t, F, dF/dt, state) per loop iteration (a rejected step
-    # repeats the sample): (rows + 1, 11, B); row ``rows`` takes the writes past the record's end.
-    record = jnp.zeros((rows + 1, 11, n)).at[0].set(jnp.concatenate([jnp.stack([zero, f, df]), y]))
+    # repeats the sample): (rows + 1, 3 + size, B); row ``rows`` takes the writes past the record's end.
+    record = jnp.zeros((rows + 1, 3 + size, n)).at[0].set(jnp.concatenate([jnp.stack([zero, f, df]), y]))
     # Each feature's bracketing step (its start time, length and state), set when it is found.
     bracket = dict(t=zero, h=zero, y=y, t_est=zero)
     carry = dict(
@@ -156,13 +164,13 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
     def body_fn(c):
         go = running(c)
         t, t_next, y0, k0 = c["t"], c["t_next"], c["y"], c["k"]
-        y1, y_error, _, k1, _ = solver.step(_LOOP_TERM, t, t_next, y0, args, k0, False)
+        y1, y_error, _, k1, _ = solver.step(term, t, t_next, y0, args, k0, False)
         # diffrax.PIDController's error norm (RMS of the scaled error) and I controller, written out.
-        nan = functools.reduce(jnp.logical_or, [jnp.isnan(y1[i]) for i in range(8)])
+        nan = functools.reduce(jnp.logical_or, [jnp.isnan(y1[i]) for i in range(size)])
         y1_or_y0 = jnp.where(nan, y0, y1)
         tol = jnp.where(c["imp"] | (t > IMPACT_WINDOW), rtol, RISE_RTOL * rtol)  # the rise: tighter
         err = jnp.sqrt(sum((y_error[i] / (atol + tol * jnp.maximum(jnp.abs(y0[i]), jnp.abs(y1_or_y0[i])))) ** 2
-                           for i in range(8)) / 8)  # fmt: skip
+                           for i in range(size)) / size)  # fmt: skip
         keep = err < 1
         failed = go & jnp.isnan(err)  # a NaN state or error estimate: the solver failed (status 3)
         accept = go & keep & ~failed
@@ -179,7 +187,7 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
 
         # The GRF features (``run_metrics``'s definitions) on the accepted step (t, y0) -> (t_next, y1).
         f0, df0 = c["f"], c["df"]
-        f1, df1 = _force_and_rate(y1, k1, shoe, area)
+        f1, df1 = _force_and_rate(y1, k1, shoe, area, model)
         imp_before, min_before = c["imp"], c["minimum"]
         peak = accept & (df0 > 0) & (df1 <= 0)  # a local maximum of F inside the step
         # Impact peak: the first local maximum, if it lies within the first 50 ms.
@@ -220,11 +228,11 @@ def _loop(values: dict, area, rtol, atol, max_steps, *, t1: float, rows: int):
     return jax.tree_util.tree_map(lambda x: jnp.moveaxis(x, -1, 0), (c, body, shoe, status))
 
 
-def _run(ts, states, body, shoe, area, grf=None):
+def _run(ts, states, body, shoe, area, model: Model, grf=None):
     """A Run of a few samples of one member (the metrics' helpers read their fields)."""
-    grf = ground_force(states, body, shoe, area) if grf is None else grf
+    grf = model.ground_force(states, body, shoe, area) if grf is None else grf
     return Run(ts=ts, states=states, grf=grf, status=jnp.int32(0), num_steps=jnp.int32(0), body=body, shoe=shoe,
-               area=area)  # fmt: skip
+               area=area, model=model)  # fmt: skip
 
 
 #: Safeguarded Newton iterations of a maximum's search on its step (each one Tsit5 step from the
@@ -236,18 +244,19 @@ NEWTON_ITERATIONS = 4
 NEWTON_TOL = 1e-8
 
 
-def _steps_to(t0, y0, t, body, shoe, area):
-    """The states (P, 8) at times t (P,) (s), each one Tsit5 step from its state y0 (P, 8) at t0 (P,):
+def _steps_to(t0, y0, t, body, shoe, area, model: Model):
+    """The states (P, n) at times t (P,) (s), each one Tsit5 step from its state y0 (P, n) at t0 (P,):
     the metrics' ``_step`` of every member at once, computed as the loop steps (the batch along the
     last axis; vmapped over members, the same step ran ~2.5x slower: note 22)."""
     args = (body, shoe, area)
     y = y0.T
-    return Tsit5().step(_TERM, t0, t, y, args, vector_field(0.0, y, args), False)[0].T
+    return Tsit5().step(diffrax.ODETerm(model.vector_field), t0, t, y, args, model.vector_field(0.0, y, args),
+                        False)[0].T  # fmt: skip
 
 
-def _member_run(t0, y0, body, shoe, area):
+def _member_run(t0, y0, body, shoe, area, model: Model):
     """A one-sample Run of one member: the model the metrics' searches step in."""
-    return _run(t0[None], y0[None], body, shoe, area)
+    return _run(t0[None], y0[None], body, shoe, area, model)
 
 
 def _newton_update(tau, lo, hi, positive, value, slope):
@@ -261,17 +270,17 @@ def _newton_update(tau, lo, hi, positive, value, slope):
     return jnp.where(newton, trial, 0.5 * (lo + hi)), lo, hi
 
 
-def _maxima(t0, h, y0, t_est, body, shoe, area):
-    """Maxima of F inside steps (one a member: start t0 (s), length h (s), state y0 (P, 8), the
+def _maxima(t0, h, y0, t_est, body, shoe, area, model: Model):
+    """Maxima of F inside steps (one a member: start t0 (s), length h (s), state y0 (P, n), the
     loop's cubic estimate t_est (s)): Newton on dF/dt = 0 at the solution one Tsit5 step from the
     step's start, kept inside the shrinking bracket. Returns (time (s), F there (N), confirmed: dF/dt
     changes sign from + to - within ``NEWTON_TOL`` of the step around it)."""
 
     def evaluate(tau):
         def one(y, body, shoe):
-            return _series(_member_run(jnp.zeros(()), y, body, shoe, area), 3)(y)
+            return _series(_member_run(jnp.zeros(()), y, body, shoe, area, model), 3)(y)
 
-        return jax.vmap(one)(_steps_to(t0, y0, t0 + tau, body, shoe, area), body, shoe)
+        return jax.vmap(one)(_steps_to(t0, y0, t0 + tau, body, shoe, area, model), body, shoe)
 
     def iteration(_, c):
         tau, lo, hi = c
@@ -301,11 +310,11 @@ def _redo(pending, search, inputs, outputs, share: int):
     return jax.lax.while_loop(lambda c: jnp.any(c[0]), again, (pending, outputs))[1]
 
 
-def _max_loading_rate(record, impact_peak, impact_end, body, shoe, area, rows: int):
+def _max_loading_rate(record, impact_peak, impact_end, body, shoe, area, rows: int, model: Model):
     """The largest dF/dt over the 20-80% band of the impact peak on the record of the rise
     (``run_metrics``'s band edges, interior maximum and polish, at the recorded samples)."""
     ts, f, df, states = record[:, 0], record[:, 1], record[:, 2], record[:, 3:]
-    run = _run(ts, states, body, shoe, area, grf=f)
+    run = _run(ts, states, body, shoe, area, model, grf=f)
     curvature = _flow_derivatives(run)[2]
     idx = jnp.arange(ts.shape[0])
     valid = idx < rows  # row `rows` took the writes past the record's end
@@ -326,7 +335,7 @@ def _max_loading_rate(record, impact_peak, impact_end, body, shoe, area, rows: i
     later = (idx > j) & (ts > ts[j]) & valid
     after = jnp.where(jnp.any(later), jnp.argmax(later), j)
     three = jnp.stack([before, j, after])
-    near = _run(ts[three], states[three], body, shoe, area, grf=f[three])
+    near = _run(ts[three], states[three], body, shoe, area, model, grf=f[three])
     at = _derivatives_at(near)
     t_in, rate_in, i, bracketed = _refine_max(near.ts, jnp.int32(1), lambda k: at(k)[1:])
     inside = lambda t, rate: jnp.where((t >= t_lo) & (t <= t_hi), rate, -jnp.inf)  # noqa: E731
@@ -339,7 +348,7 @@ def _max_loading_rate(record, impact_peak, impact_end, body, shoe, area, rows: i
     return jnp.where(has_lo & has_hi, max_rate, jnp.nan)
 
 
-def _features(c, body, shoe, area, status, rows):
+def _features(c, body, shoe, area, status, rows, model: Model):
     """Refine the features found by the loop (every leaf member-first): the maxima by Newton searches
     on their steps (the few left unconfirmed by the metrics' bisection), the take-off by that
     bisection on the members that took off, the maximum loading rate on the record of the rise."""
@@ -352,21 +361,22 @@ def _features(c, body, shoe, area, status, rows):
     steps = jax.tree_util.tree_map(twice, c["imp_at"], c["act_at"])
     models = jax.tree_util.tree_map(lambda x: twice(x, x), (body, shoe))
     inputs = (steps["t"], steps["h"], steps["y"], steps["t_est"], *models)
-    times, peaks, converged = _maxima(*inputs, area)
+    times, peaks, converged = _maxima(*inputs, area, model)
 
     def maximum(t0, h, y0, t_est, body, shoe):  # the metrics' bisection on one step
-        found = _polish_maxima_in(_member_run(t0, y0, body, shoe, area), t0[None], h[None], y0[None], t_est[None],
+        run = _member_run(t0, y0, body, shoe, area, model)
+        found = _polish_maxima_in(run, t0[None], h[None], y0[None], t_est[None],
                                   jnp.zeros(1), jnp.ones(1, bool))  # fmt: skip
         return found[0][0], found[1][0]
 
     times, peaks = _redo(twice(has_imp, found_act) & ~converged, maximum, inputs, (times, peaks), 16)
     (impact_time, active_time), (impact_peak, active_peak) = times.reshape(2, n), peaks.reshape(2, n)
-    max_rate = jax.vmap(lambda *a: _max_loading_rate(*a, area, rows))(
+    max_rate = jax.vmap(lambda *a: _max_loading_rate(*a, area, rows, model))(
         c["record"], impact_peak, c["imp_at"]["t"] + c["imp_at"]["h"], body, shoe
     )
     # The take-off: the metrics' bisection, on the members that took off only.
     off = c["off_at"]
-    search = lambda t0, h, y0, body, shoe: _take_off_in(_member_run(t0, y0, body, shoe, area), t0, h, y0)  # noqa: E731
+    search = lambda t0, h, y0, body, shoe: _take_off_in(_member_run(t0, y0, body, shoe, area, model), t0, h, y0)  # noqa: E731
     contact_time = _redo(took_off, search, (off["t"], off["h"], off["y"], body, shoe), jnp.zeros(n), 4)
     # A maximum is the active peak only if F does not end the window higher (the metrics' argmax).
     has_act = found_act & (active_peak > c["f"]) & (active_peak > 0)
@@ -387,14 +397,14 @@ def _features(c, body, shoe, area, status, rows):
     )
 
 
-def _refine(state, area, *, rows: int):
+def _refine(state, area, *, rows: int, model: Model = DEFAULT):
     """The second program: the features of a (local) batch from the loop's final carry."""
     c, body, shoe, status = state
-    return _features(c, body, shoe, area, status, rows)
+    return _features(c, body, shoe, area, status, rows, model)
 
 
 @functools.cache
-def compiled(mesh, t1: float, rows: int):
+def compiled(mesh, t1: float, rows: int, model: Model = DEFAULT):
     """The batch function for a mesh (one axis, ``batch``): every device runs its own loop on its
     block of members (``shard_map``, no collective in the loop), results in member order.
 
@@ -403,10 +413,11 @@ def compiled(mesh, t1: float, rows: int):
     ~15% of the loop."""
     spec = jax.sharding.PartitionSpec("batch")
     scalar = jax.sharding.PartitionSpec()
-    integrate = jax.jit(jax.shard_map(functools.partial(_loop, t1=float(t1), rows=int(rows)), mesh=mesh,
+    integrate = jax.jit(jax.shard_map(functools.partial(_loop, t1=float(t1), rows=int(rows), model=model), mesh=mesh,
                                       in_specs=(spec, scalar, scalar, scalar, scalar), out_specs=spec,
                                       check_vma=False))  # fmt: skip
-    refine = jax.jit(jax.shard_map(functools.partial(_refine, rows=int(rows)), mesh=mesh, in_specs=(spec, scalar),
+    refine = jax.jit(jax.shard_map(functools.partial(_refine, rows=int(rows), model=model), mesh=mesh,
+                                   in_specs=(spec, scalar),
                                    out_specs=spec, check_vma=False))  # fmt: skip
 
     def run(values: dict, area, rtol, atol, max_steps) -> dict:

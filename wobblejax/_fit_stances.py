@@ -19,7 +19,9 @@ The screen also records each candidate's impact peak (the first local maximum wi
 :func:`wobblejax.metrics`, on the screen's grid) against the measured one, so that a result can say
 what the best candidate meeting an impact-peak goal reaches (``StanceFit.screen_impact_error``).
 
-A prototype, not the default: ``"v_lower_ratio"`` in ``free`` fits the lower body's (m1, m2)
+The model is ``model=`` (``wobblejax.models``, Liu & Nigg 2000 by default): its body fields, the
+contact law's a-e, ``area`` and its touchdown options are the fittable names. Liu & Nigg's touchdown
+option, not fitted by default: ``"v_lower_ratio"`` in ``free`` fits the lower body's (m1, m2)
 touchdown velocity as a shared multiple of each stance's ``v0_k``, the upper body (m3, m4) at
 ``v0_k``; the paper moves every mass at the same velocity (section 2) and varies the lower body's in
 its Fig. 2c.
@@ -41,11 +43,10 @@ import numpy as np
 from . import _fit
 from ._identify import check_structure
 from ._metrics import IMPACT_WINDOW
-from ._model import touchdown_state
-from ._names import FIT_UNITS as UNITS
-from ._names import FITTABLE
-from ._params import GRAVITY, Body, Shoe, to_columns
+from ._params import GRAVITY, Body, Shoe
 from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, _solve, simulate
+from .models import DEFAULT, Model, get_model
+from .models.liu_nigg_2000 import LOWER_RATIO as _LOWER
 
 DEFAULT_FREE = ("m1", "k1", "c1", "k2", "c2", "a", "c")
 SAVE_DT = 2.5e-4  # s: the screen's grid, linearly interpolated to the samples (the fit saves at them)
@@ -54,7 +55,7 @@ DT_RANGE = (-0.004, 0.012)  # s: first contact to the threshold crossing (< 0 wh
 V0_RANGE = (0.05, 4.0)  # m/s
 SCREEN_MAX_STEPS = 1024  # a screened candidate needing more solver steps is dropped (Table 1: ~100 to 0.12 s);
 # in a vmapped chunk the slowest member sets the pace of all of them
-LOWER_RATIO = "v_lower_ratio"  # the prototype's shared parameter: lower body's touchdown velocity / v0_k
+LOWER_RATIO = _LOWER.name  # Liu & Nigg's touchdown option: the lower body's touchdown velocity / v0_k
 OUTSIDE_NOTE = ("the fall from the active peak to toe-off is outside the fit: the passive model has no "
                 "push-off and cannot take off (section 2)")  # fmt: skip
 
@@ -64,27 +65,32 @@ class _Grid:
     t1: float
     save_dt: float
     n_stances: int
+    model: Model = DEFAULT
 
 
-def _touchdown(params, v0k) -> jax.Array:
-    """A stance's touchdown state (section 2): every mass at ``v0_k`` (m/s, down), or, where ``params``
-    holds the prototype's ``v_lower_ratio``, m1 and m2 at ``v_lower_ratio * v0_k``."""
-    state = touchdown_state(v0k)
-    if LOWER_RATIO in params:
-        state = state.at[..., 4:6].multiply(params[LOWER_RATIO])
-    return state
+def _fittable(model: Model) -> tuple[str, ...]:
+    """The names ``fit_stances`` can fit for ``model``: its parameter space (body, a-e, area, touchdown
+    options), ``v0`` excluded (it is per stance)."""
+    return tuple(p.name for p in model.parameters())
 
 
-def _stance_grf(params, v0k, dtk, ts, t1):
+def _touchdown(params, v0k, model: Model = DEFAULT) -> jax.Array:
+    """A stance's touchdown state: the model's at ``v0_k`` (m/s, down), with the model's touchdown
+    options that ``params`` holds (Liu & Nigg's ``v_lower_ratio``: m1 and m2 at ``v_lower_ratio * v0_k``)."""
+    return model.touchdown_state(v0k, **{n: params[n] for n in model.touchdown_options if n in params})
+
+
+def _stance_grf(params, v0k, dtk, ts, t1, model: Model = DEFAULT):
     """Model GRF (N) of one stance at its samples ``ts`` (s since the threshold crossing): the solve
     of :func:`wobblejax.simulate` (section 2) saved at exactly ``ts + dt_k`` (no interpolation; before
     first contact the force is 0)."""
-    body = Body(**{n: params[n] for n in Body.FIELDS})
+    body = model.make_body(params)
     shoe = Shoe(**{n: params[n] for n in Shoe.FIELDS})
     area = jnp.asarray(params["area"], jnp.float64)
     tols = jnp.asarray(DEFAULT_RTOL, jnp.float64), jnp.asarray(DEFAULT_ATOL, jnp.float64)
-    run = _solve(body, shoe, _touchdown(params, v0k), area, jnp.asarray(t1, jnp.float64), *tols, n_save=ts.shape[0],
-                 max_steps=DEFAULT_MAX_STEPS, adjoint=diffrax.ForwardMode(), ts=jnp.maximum(ts + dtk, 0.0))  # fmt: skip
+    run = _solve(body, shoe, _touchdown(params, v0k, model), area, jnp.asarray(t1, jnp.float64), *tols,
+                 n_save=ts.shape[0], max_steps=DEFAULT_MAX_STEPS, adjoint=diffrax.ForwardMode(),
+                 ts=jnp.maximum(ts + dtk, 0.0), model=model)  # fmt: skip
     return run.grf
 
 
@@ -97,7 +103,7 @@ def _model(params, data):
     """Model GRF (N) of every stance at its samples, (K, N) (``_stance_grf`` of each)."""
     grid = data["grid"]
     v0, dt = _per_stance(params, grid.n_stances)
-    return jax.vmap(lambda v0k, dtk, ts: _stance_grf(params, v0k, dtk, ts, grid.t1))(v0, dt, data["ts"])
+    return jax.vmap(lambda v0k, dtk, ts: _stance_grf(params, v0k, dtk, ts, grid.t1, grid.model))(v0, dt, data["ts"])
 
 
 def _residuals(params, data):
@@ -117,7 +123,8 @@ def _jacobian(params, data, names):
 
     def one(v0k, dtk, ts, grf, weight):
         def residual(values, v0k, dtk):
-            return weight * (_stance_grf({**params, **dict(zip(shared, values))}, v0k, dtk, ts, grid.t1) - grf)
+            return weight * (_stance_grf({**params, **dict(zip(shared, values))}, v0k, dtk, ts, grid.t1, grid.model)
+                             - grf)  # fmt: skip
 
         values = jnp.stack([params[n] for n in shared]) if shared else jnp.zeros(0)
         r = residual(values, v0k, dtk)
@@ -140,7 +147,7 @@ class StanceFit:
     Attributes:
         values: the fitted shared parameters (SI); ``v0`` and ``dt`` per stance (m/s, s).
         result: the :class:`wobblejax._fit.FitResult` (intervals, correlations, Fisher ...).
-        body, shoe, area: the fitted model.
+        body, shoe, area: the fitted model's parameters (``body``: the model's body record).
         stances_used: indices (0-based) of the stances fitted.
         ts, grf, model: per stance, the fitted samples (s since threshold touchdown, N) and the model.
         r2, r2_per_stance, rmse_N, rmse_BW: goodness of fit over the window (pooled and per stance).
@@ -154,6 +161,7 @@ class StanceFit:
         screen_values, screen_dt: each screened candidate's free values and its v0 ({name: (screened,)};
             every stance at that v0) and its best touchdown offset per stance (screened, K; s), same order.
         notes: what lies outside the fit, structural notes.
+        model_spec: the model fitted (a ``wobblejax.models.Model``; ``model`` is its curves).
 
     Class attributes: ``DEFAULT_FREE`` (the shared parameters fitted by default), ``V0_RANGE``
     (m/s) and ``DT_RANGE`` (s: first contact to the threshold crossing), the bounds of each
@@ -188,6 +196,7 @@ class StanceFit:
     screen_dt: np.ndarray
     notes: list[str]
     poorly_determined: list[str]
+    model_spec: Model = DEFAULT
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -198,17 +207,18 @@ class StanceFit:
         return {n: self.result.ci95[n] for n in self.values}
 
     def touchdown_state(self, k: int) -> np.ndarray:
-        """Stance k's fitted touchdown state (8,): x = 0, every mass at ``v0[k]`` (m/s), or m1 and m2
-        at ``v_lower_ratio * v0[k]`` where that prototype was fitted. ``simulate(body, shoe,
-        y0=fit.touchdown_state(k), area=fit.area)`` runs the fitted model of stance k."""
-        return np.asarray(_touchdown(self.values, self.v0[k]))
+        """Stance k's fitted touchdown state (the model's): for Liu & Nigg (8,), x = 0, every mass at
+        ``v0[k]`` (m/s), or m1 and m2 at ``v_lower_ratio * v0[k]`` where that option was fitted.
+        ``simulate(body, shoe, y0=fit.touchdown_state(k), area=fit.area, model=fit.model_spec)`` runs the
+        fitted model of stance k."""
+        return np.asarray(_touchdown(self.values, self.v0[k], self.model_spec))
 
     def to_dict(self) -> dict:
         r = self.result
         return {
             **self.values,
             "ci95": {n: list(r.ci95[n]) for n in self.values},
-            "units": {n: UNITS.get(n, "") for n in self.values},
+            "units": {n: self.model_spec.units().get(n, "") for n in self.values},
             "r2": self.r2,
             "r2_per_stance": self.r2_per_stance.tolist(),
             "rmse_N": self.rmse_N,
@@ -249,18 +259,18 @@ def _grid_impact(ts, grf):
     return jnp.where(has, grf[first], jnp.nan), jnp.where(has, ts[first], jnp.nan)
 
 
-@functools.partial(jax.jit, static_argnames=("t1",))
-def _screen_chunk(values, data, offsets, *, t1):
+@functools.partial(jax.jit, static_argnames=("t1", "model"))
+def _screen_chunk(values, data, offsets, *, t1, model: Model = DEFAULT):
     """Each candidate's GRF on the fit's save grid (one vmapped :func:`wobblejax.simulate`, failures NaN),
     scored against every stance: the squared residual (N^2) over the window at each touchdown offset
     of ``offsets`` (s). Returns the best offset's sum per stance (n, K), that offset (n, K) and the
     candidate's impact peak and time (:func:`_grid_impact`, (n,) each)."""
 
     def one(v):
-        body = Body(**{n: v[n] for n in Body.FIELDS})
+        body = model.make_body(v)
         shoe = Shoe(**{n: v[n] for n in Shoe.FIELDS})
-        run = simulate(body, shoe, y0=_touchdown(v, v["v0"]), area=v["area"], t1=t1, save_dt=SAVE_DT,
-                       rtol=1e-6, max_steps=SCREEN_MAX_STEPS, throw=False)
+        run = simulate(body, shoe, y0=_touchdown(v, v["v0"], model), area=v["area"], t1=t1, save_dt=SAVE_DT,
+                       rtol=1e-6, max_steps=SCREEN_MAX_STEPS, throw=False, model=model)  # fmt: skip
 
         def at(dt):
             model = jnp.interp(data["ts"] + dt, run.ts, run.grf)
@@ -292,7 +302,8 @@ def _screen(base, free, data, n, seed, spread, v0_guess, chunk=256):
         idx = np.minimum(np.arange(start, start + size), n - 1)  # the last chunk padded: one compile
         part = {k: jnp.asarray(v[idx]) for k, v in values.items()}
         take = min(size, n - start)
-        parts.append([np.asarray(out)[:take] for out in _screen_chunk(part, arrays, offsets, t1=data["grid"].t1)])
+        chunk = _screen_chunk(part, arrays, offsets, t1=data["grid"].t1, model=data["grid"].model)
+        parts.append([np.asarray(out)[:take] for out in chunk])
     sse, dts, peak, peak_t = (np.concatenate(column) for column in zip(*parts))
     total = sse.sum(axis=1)
     order = np.argsort(total)
@@ -321,17 +332,20 @@ def fit_stances(
     max_factor: float = 2.0,
     samples: str = "raw",
     progress=None,
+    model: Model | str | None = None,
 ) -> StanceFit:
     """Fit shared Body/Shoe fields to several stances (see the module docstring).
 
     Args:
         stances: a :class:`wobblejax.Stances` (from :func:`wobblejax.stances`).
         body: the fixed values of the Body (default: Table 1 scaled to ``mass``, else to the stances'
-            mass, else Table 1); ``shoe``: Table 2's hard shoe by default.
+            mass, else Table 1; for another model its body record, default ``model.body_for_mass``);
+            ``shoe``: Table 2's hard shoe by default.
+        model: the model fitted (``wobblejax.models``); default Liu & Nigg (2000).
         mass: body mass (kg) for the scaling and the BW units (default: the stances' mass, else
             body weight from whole strides).
-        free: shared names to fit (Body fields, a-e, area; or the prototype ``"v_lower_ratio"``, see the
-            module docstring).
+        free: shared names to fit (the model's body fields, a-e, area, or its touchdown options: Liu &
+            Nigg's ``"v_lower_ratio"``, see the module docstring).
         which: ``"all"``, a count (spread evenly over the trial) or a list of 0-based indices.
         window: ``"active"`` (each stance's touchdown to its active peak) or an end time (s).
         v0: the touchdown velocity the screen is centred on (m/s).
@@ -347,19 +361,23 @@ def fit_stances(
             compares with is the filtered stances' either way (``Stances.metric``).
         progress: ``progress(k, n)`` before the fit loop's start k of n (:func:`wobblejax._fit.fit`).
     """
+    model = DEFAULT if model is None else get_model(model)
     free = tuple(dict.fromkeys(free))
-    unknown = [n for n in free if (n not in FITTABLE and n != LOWER_RATIO) or n == "v0"]
+    fittable = _fittable(model)
+    unknown = [n for n in free if n not in fittable]
     if unknown:
-        raise ValueError(f"unknown free parameter {unknown[0]!r} (fittable: {', '.join(FITTABLE[:-2])}, area; "
-                         f"the prototype {LOWER_RATIO})")
-    notes = [OUTSIDE_NOTE] + check_structure(free)
+        options = [n for n in fittable if n in model.touchdown_options]
+        plain = [n for n in fittable if n not in model.touchdown_options]
+        raise ValueError(f"unknown free parameter {unknown[0]!r} (fittable: {', '.join(plain)}"
+                         + (f"; the touchdown option {', '.join(options)})" if options else ")"))  # fmt: skip
+    notes = [OUTSIDE_NOTE] + (check_structure(free) if model == DEFAULT else [])
     if mass is None:
         mass = stances.mass if stances.mass is not None else stances.body_weight_N / GRAVITY
         if not math.isfinite(mass) and body is not None:
             mass = float(body.total_mass)
     if not (mass and math.isfinite(mass) and mass > 0):
         raise ValueError("give the body mass (kg)")
-    body = Body.for_mass(mass) if body is None else body
+    body = model.body_for_mass(mass) if body is None else body
     shoe = Shoe.hard() if shoe is None else shoe
     picks = stances.select(which)
     ts, fs = stances.windows(picks, window, samples=samples)
@@ -372,10 +390,11 @@ def fit_stances(
         T[k, len(t) :] = t[-1]
     t1 = float(np.ceil((T.max() + DT_RANGE[1]) / SAVE_DT + 2) * SAVE_DT)
     data = {"ts": jnp.asarray(T), "grf": jnp.asarray(F), "weight": jnp.asarray(W),
-            "grid": _Grid(t1=t1, save_dt=SAVE_DT, n_stances=n_k)}  # fmt: skip
-    base = to_columns(body, shoe, v0=v0, area=area)
-    if LOWER_RATIO in free:
-        base[LOWER_RATIO] = 1.0  # its start: section 2's touchdown, every mass at v0
+            "grid": _Grid(t1=t1, save_dt=SAVE_DT, n_stances=n_k, model=model)}  # fmt: skip
+    base = model.columns(body, shoe, v0=v0, area=area)
+    for name, option in model.touchdown_options.items():
+        if name in free:
+            base[name] = option.default  # its start: the plain touchdown (Liu & Nigg: every mass at v0)
     start_sets = [({n: base[n] for n in free}, v0, np.full(n_k, 0.002), math.nan)]
     screen_r2 = screen_r2_worst = np.array([])
     screen_impact_error, screen_dt, screen_values = np.zeros((0, 2)), np.zeros((0, n_k)), {}
@@ -402,7 +421,7 @@ def fit_stances(
                       max_iter=max_iter, n_obs=int(W.sum()), progress=progress, jacobian=_jacobian)  # fmt: skip
     values = dict(base)
     values.update({n: result.values[n] for n in free})
-    fitted_body = Body(**{n: values[n] for n in Body.FIELDS})
+    fitted_body = model.make_body(values)
     fitted_shoe = Shoe(**{n: values[n] for n in Shoe.FIELDS})
     v0s = np.array([result.values[f"v0_{k + 1}"] for k in range(n_k)])
     dts = np.array([result.values[f"dt_{k + 1}"] for k in range(n_k)])
@@ -413,7 +432,8 @@ def fit_stances(
     r2 = 1 - ss_res / float(np.sum((pooled_f - pooled_f.mean()) ** 2))
     r2_k = np.array([1 - np.sum((m - f) ** 2) / np.sum((f - f.mean()) ** 2) for m, f in zip(model, fs)])
     rmse = math.sqrt(ss_res / pooled_f.size)
-    impact = _impact_errors(stances, picks, fitted_body, fitted_shoe, area, [_touchdown(values, v) for v in v0s], dts)
+    impact = _impact_errors(stances, picks, fitted_body, fitted_shoe, area, [_touchdown(values, v, model) for v in v0s],
+                            dts, model)  # fmt: skip
     poorly = []
     for n in free:
         lo, hi = result.ci95[n]
@@ -424,7 +444,7 @@ def fit_stances(
         shoe=fitted_shoe, area=area, stances_used=picks, ts=ts, grf=fs, model=model, r2=r2, r2_per_stance=r2_k,
         rmse_N=rmse, rmse_BW=rmse / (mass * GRAVITY), impact=impact, screened=int(screen), screen_r2=screen_r2,
         screen_r2_worst=screen_r2_worst, screen_impact_error=screen_impact_error, screen_values=screen_values,
-        screen_dt=screen_dt, notes=notes, poorly_determined=poorly,
+        screen_dt=screen_dt, notes=notes, poorly_determined=poorly, model_spec=model,
     )  # fmt: skip
 
 
@@ -440,7 +460,7 @@ def _screen_impact_errors(stances, picks, peak, peak_t, dts) -> np.ndarray:
     return np.stack([peak / np.mean(measured_f[seen]) - 1, peak_t - measured_t], axis=1)
 
 
-def _impact_errors(stances, picks, body, shoe, area, states, dts) -> dict:
+def _impact_errors(stances, picks, body, shoe, area, states, dts, model: Model = DEFAULT) -> dict:
     """Measured vs model impact peak (N) and time (s since first contact), means over the stances;
     ``states`` are the stances' touchdown states (:func:`_touchdown`)."""
     from ._metrics import metrics
@@ -449,7 +469,7 @@ def _impact_errors(stances, picks, body, shoe, area, states, dts) -> dict:
     measured_t = stances.metric("impact_time_s")[picks] + dts
     model_f, model_t = [], []
     for y0 in states:
-        m = metrics(simulate(body, shoe, y0=y0, area=area, t1=0.25))
+        m = metrics(simulate(body, shoe, y0=y0, area=area, t1=0.25, model=model))
         model_f.append(float(m.impact_peak))
         model_t.append(float(m.impact_time))
     # A runner without an impact peak (a forefoot strike, a filtered trace) has None measured.

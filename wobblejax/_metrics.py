@@ -12,7 +12,6 @@ import jax
 import jax.numpy as jnp
 
 from ._contact import unclipped_contact_force
-from ._model import ground_force, vector_field
 from ._names import IMPACT_WINDOW as IMPACT_WINDOW  # s: the impact peak lies in the first 50 ms (section 1)
 from ._names import METRIC_KEYS as METRIC_KEYS  # JSON/CSV names of the metrics, in SI units
 from ._results import Metrics as Metrics  # the class of what ``metrics`` returns
@@ -22,10 +21,10 @@ from ._solver import Tsit5
 LOADING_BAND = (0.2, 0.8)  # fraction of the impact peak over which the maximum loading rate is taken
 
 
-@functools.partial(jax.jit, static_argnums=0)
-def _flow_series(n: int, y, body, shoe, area):
-    """(F, dF/dt, ..., d^(n-1)F/dt^(n-1)) at one state (8,), the time derivatives along the vector
-    field (exact), from one nested jvp: each level's primal outputs are the orders below its own, so
+@functools.partial(jax.jit, static_argnums=(0, 1))
+def _flow_series(n: int, model, y, body, shoe, area):
+    """(F, dF/dt, ..., d^(n-1)F/dt^(n-1)) at one state (n,) of ``model``, the time derivatives along
+    its vector field (exact), from one nested jvp: each level's primal outputs are the orders below its own, so
     the lower orders come free with the highest (traced order by order, they were traced again).
 
     Jitted per ``n``, so every call site of the metrics reuses one traced (and, under
@@ -34,24 +33,24 @@ def _flow_series(n: int, y, body, shoe, area):
 
     def next_order(series):
         def fn(y):
-            out, tangent = jax.jvp(series, (y,), (vector_field(0.0, y, args),))
+            out, tangent = jax.jvp(series, (y,), (model.vector_field(0.0, y, args),))
             return out + (tangent[-1],)
 
         return fn
 
-    fn = lambda y: (ground_force(y, body, shoe, area),)  # noqa: E731
+    fn = lambda y: (model.ground_force(y, body, shoe, area),)  # noqa: E731
     for _ in range(n - 1):
         fn = next_order(fn)
     return fn(y)
 
 
 def _series(run: Run, n: int):
-    """The function of one state (8,) returning (F, ..., d^(n-1)F/dt^(n-1)) for ``run``'s model."""
-    return functools.partial(_flow_series, n, body=run.body, shoe=run.shoe, area=run.area)
+    """The function of one state (n,) returning (F, ..., d^(n-1)F/dt^(n-1)) for ``run``'s model."""
+    return functools.partial(_flow_series, n, run.model, body=run.body, shoe=run.shoe, area=run.area)
 
 
 def _flow_derivatives(run: Run):
-    """Functions of one state (8,): F and its 1st to 3rd time derivatives along the vector field
+    """Functions of one state (n,): F and its 1st to 3rd time derivatives along the vector field
     (exact), one a function (for a call site that needs one order; several orders at one state:
     ``_series``)."""
     return tuple(functools.partial(_one_order, run, order) for order in range(4))
@@ -149,9 +148,9 @@ def _state_at(run: Run, i, t):
 
 
 def _step(run: Run, t0, y0, t):
-    """The state at time t (s) by one Tsit5 step from the state y0 (8,) at t0, in ``run``'s model."""
-    args = (run.body, run.shoe, run.area)
-    y1, *_ = Tsit5().step(diffrax.ODETerm(vector_field), t0, t, y0, args, vector_field(t0, y0, args), False)
+    """The state at time t (s) by one Tsit5 step from the state y0 (n,) at t0, in ``run``'s model."""
+    args, field = (run.body, run.shoe, run.area), run.model.vector_field
+    y1, *_ = Tsit5().step(diffrax.ODETerm(field), t0, t, y0, args, field(t0, y0, args), False)
     return y1
 
 
@@ -442,13 +441,14 @@ def _take_off_in(run: Run, t0, h, y0):
     # The foot leaves the ground one of two ways: x1 returns to 0 (F ~ x1^b there, a root of order b:
     # Newton on F would give 1/b of the root's derivative), or the damping term cancels the elastic
     # one at x1 > 0 (a simple root of the unclipped law). The bracket's far end tells which.
-    through_ground = _step(still, t0_s, y0_s, t0 + hi)[0] <= 0
+    through_ground = run.model.contact_point(_step(still, t0_s, y0_s, t0 + hi))[0] <= 0
 
     def newton(tau, run, t0x, y0x):  # a Newton step on the function whose simple root the take-off is
         y = _step(run, t0x, y0x, t0 + tau)
-        law = lambda y: unclipped_contact_force(y[0], y[4], run.shoe, run.area)  # noqa: E731
-        value, slope = jax.jvp(law, (y,), (vector_field(0.0, y, (run.body, run.shoe, run.area)),))
-        value, slope = jnp.where(through_ground, y[0], value), jnp.where(through_ground, y[4], slope)
+        x, v = run.model.contact_point(y)  # the contact point's displacement, and v = dx/dt
+        law = lambda y: unclipped_contact_force(*run.model.contact_point(y), run.shoe, run.area)  # noqa: E731
+        value, slope = jax.jvp(law, (y,), (run.model.vector_field(0.0, y, (run.body, run.shoe, run.area)),))
+        value, slope = jnp.where(through_ground, x, value), jnp.where(through_ground, v, slope)
         return -value / jax.lax.stop_gradient(jnp.where(slope < 0, slope, -1.0))
 
     tau = jax.lax.stop_gradient(jnp.clip(lo + newton(lo, still, t0_s, y0_s), lo, hi))
@@ -552,7 +552,8 @@ def metrics(run: Run) -> Metrics:
     the solution: ``simulate_batch``.) A feature that does not exist is NaN, with its flag False.
     """
     leaves, treedef = jax.tree_util.tree_flatten(run)
-    if any(isinstance(leaf, jax.core.Tracer) for leaf in leaves):  # inside the caller's jit/grad/vmap
+    traced = any(isinstance(leaf, jax.core.Tracer) for leaf in leaves)  # inside the caller's jit/grad/vmap
+    if traced or not type(run.model).__module__.startswith("wobblejax."):  # a model from outside: not stored
         return _metrics_jit(run)
     from . import _programs  # a concrete Run: the stored program, traced once across processes
 

@@ -385,19 +385,25 @@ def jacobian_forward(body, shoe, v0, area, rtol, atol, names, t1, save_dt, max_s
     return values, *unchecked({**d_body, **d_shoe}), d_v0, status  # derivatives: no range check
 
 
-def batch(mesh, t1: float, rows: int, members: dict, area, rtol, atol, max_steps):
-    """``_batch.compiled(mesh, t1, rows)(members, area, rtol, atol, max_steps)`` as a stored program
-    (``members`` sharded over the mesh's devices, as ``_sweep._launch_chunk`` places them); returns
-    its jax arrays without waiting for them (the sweep starts the next chunk meanwhile)."""
+def batch(mesh, t1: float, rows: int, members: dict, area, rtol, atol, max_steps, model=None):
+    """``_batch.compiled(mesh, t1, rows, model)(members, area, rtol, atol, max_steps)`` as a stored
+    program (``members`` sharded over the mesh's devices, as ``_sweep._launch_chunk`` places them);
+    returns its jax arrays without waiting for them (the sweep starts the next chunk meanwhile). A
+    model from outside the package runs the compiled function itself (not stored)."""
+    from ._batch import compiled
+    from .models import DEFAULT
+
+    model = DEFAULT if model is None else model
+    if not _packaged(model):
+        return compiled(mesh, t1, rows, model)(members, area, rtol, atol, max_steps)
 
     def build():
-        from ._batch import compiled
-
-        return compiled(mesh, t1, rows)
+        return compiled(mesh, t1, rows, model)
 
     devices = [int(d.id) for d in mesh.devices.flat]
+    key = {} if model == DEFAULT else {"model": repr(model)}  # the default's key as before
     return run("batch", build, (members, area, rtol, atol, max_steps), wait=False, t1=float(t1), rows=int(rows),
-               mesh=(mesh.axis_names, mesh.devices.shape, devices))  # fmt: skip
+               mesh=(mesh.axis_names, mesh.devices.shape, devices), **key)  # fmt: skip
 
 
 def run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg):
@@ -434,34 +440,46 @@ def run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg):
                statics=repr(statics))
 
 
-def solve(body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int, adjoint, n_fine: int = 0):
+def solve(body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int, adjoint, n_fine: int = 0, model=None):
     """``_simulate._solve`` of concrete inputs with the default adjoint as a stored program (the
-    same Run); under the caller's jit/grad/vmap, or with another adjoint, ``_solve`` itself."""
+    same Run); under the caller's jit/grad/vmap, with another adjoint, or for a model from outside the
+    package (its source is not in the key), ``_solve`` itself."""
     import diffrax
     import jax.numpy as jnp
 
-    from ._names import BODY_FIELDS, SHOE_FIELDS
-    from ._params import Body, Shoe
+    from ._names import SHOE_FIELDS
+    from ._params import Shoe
     from ._simulate import Run, _solve
+    from .models import DEFAULT
 
+    model = DEFAULT if model is None else model
     inputs = (body, shoe, y0, area, t1, rtol, atol)
     traced = any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(inputs))
-    if traced or type(adjoint) is not diffrax.RecursiveCheckpointAdjoint or adjoint.checkpoints is not None:
-        return _solve(*inputs, n_save=n_save, max_steps=max_steps, adjoint=adjoint, n_fine=n_fine)
+    ours = _packaged(model)
+    if traced or not ours or type(adjoint) is not diffrax.RecursiveCheckpointAdjoint or adjoint.checkpoints is not None:
+        return _solve(*inputs, n_save=n_save, max_steps=max_steps, adjoint=adjoint, n_fine=n_fine, model=model)
     settings = dict(n_save=int(n_save), max_steps=int(max_steps), n_fine=int(n_fine))
     fields = ("ts", "states", "grf", "status", "num_steps", "fine_ts", "fine_states")
+    key = {} if model == DEFAULT else {"model": repr(model)}  # the default's key as before
+    body_fields = model.body_fields
 
     def build():
         def program(body_values, shoe_values, y0, area, t1, rtol, atol):
-            body = Body(**dict(zip(BODY_FIELDS, body_values, strict=True)))
+            body = model.make_body(dict(zip(body_fields, body_values, strict=True)))
             shoe = Shoe(**dict(zip(SHOE_FIELDS, shoe_values, strict=True)))
-            run = _solve(body, shoe, y0, area, t1, rtol, atol, adjoint=adjoint, **settings)
+            run = _solve(body, shoe, y0, area, t1, rtol, atol, adjoint=adjoint, model=model, **settings)
             return {n: getattr(run, n) for n in fields}
 
         return program
 
-    body_values = np.stack([np.asarray(getattr(body, n)) for n in BODY_FIELDS])
+    body_values = np.stack([np.asarray(getattr(body, n)) for n in body_fields])
     shoe_values = np.stack([np.asarray(getattr(shoe, n)) for n in SHOE_FIELDS])
-    out = run("solve", build, (body_values, shoe_values, y0, area, t1, rtol, atol), **settings)
+    out = run("solve", build, (body_values, shoe_values, y0, area, t1, rtol, atol), **settings, **key)
     arrays = {n: None if out[n] is None else jnp.asarray(out[n]) for n in fields}
-    return Run(body=body, shoe=shoe, area=jnp.asarray(area), **arrays)
+    return Run(body=body, shoe=shoe, area=jnp.asarray(area), model=model, **arrays)
+
+
+def _packaged(model) -> bool:
+    """Whether ``model`` is defined inside the package, whose source hash is in every key (a model
+    from elsewhere could change without changing its key: it is not stored)."""
+    return type(model).__module__.startswith("wobblejax.")

@@ -1,4 +1,5 @@
-"""The one solve path: the four-mass model integrated with diffrax, returning a Run."""
+"""The one solve path: a model (``wobblejax.models``, Liu & Nigg 2000 by default) integrated with diffrax,
+returning a Run."""
 
 from __future__ import annotations
 
@@ -8,10 +9,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._model import ground_force, touchdown_state, vector_field
 from ._names import STATUS as STATUS  # per-member codes of a Run; 0 is success
 from ._params import Body, Shoe
 from ._solver import Tsit5
+from .models import DEFAULT, Model, get_model
 
 
 class SolveError(RuntimeError):
@@ -68,7 +69,8 @@ class Run(eqx.Module):
 
     Attributes:
         ts: save times (s), shape (n,).
-        states: states at ``ts``, shape (n, 8): x1..x4 (m, downward) then v1..v4 (m/s).
+        states: states at ``ts``, shape (n, len(model.state_names)): for Liu & Nigg x1..x4 (m, downward)
+            then v1..v4 (m/s).
         grf: vertical ground reaction force at ``ts`` (N), shape (n,).
         status: 0 if the solve succeeded, else a code of ``wobblejax.STATUS``.
         num_steps: accepted solver steps.
@@ -76,6 +78,7 @@ class Run(eqx.Module):
         fine_ts, fine_states: ``simulate``'s extra samples of the first ``FINE_WINDOW`` s of contact,
             ``FINE_DT`` apart (None in batches): the metrics' impact and loading rate where the impact
             comes within a few samples of touchdown.
+        model: the model solved (static: part of the pytree's structure).
     """
 
     ts: jax.Array
@@ -88,6 +91,7 @@ class Run(eqx.Module):
     area: jax.Array
     fine_ts: jax.Array | None = None
     fine_states: jax.Array | None = None
+    model: Model = eqx.field(static=True, default=DEFAULT)
 
     @property
     def ok(self) -> jax.Array:
@@ -114,7 +118,7 @@ def fine_count(t1: float) -> int:
 @eqx.filter_jit
 def _solve(
     body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int, adjoint, ts=None, save_steps: bool = False,
-    n_fine: int = 0,
+    n_fine: int = 0, model: Model = DEFAULT,
 ):
     """The solve behind ``simulate`` and the batch path.
 
@@ -126,11 +130,11 @@ def _solve(
     ``n_fine``: also save ``n_fine`` uniform times over [0, min(FINE_WINDOW, t1)] (``Run.fine_ts``).
     Failures are status codes and NaN, never errors raised inside the program (``raise_on_failure``).
     """
-    invalid = body.invalid() | shoe.invalid() | ~jnp.all(jnp.isfinite(y0)) | ~(area > 0) | ~jnp.isfinite(area)
+    invalid = model.body_invalid(body) | shoe.invalid() | ~jnp.all(jnp.isfinite(y0)) | ~(area > 0) | ~jnp.isfinite(area)
     # Solve invalid members with the defaults so a batch does not spin on NaNs; outputs are masked below.
-    safe_body = jax.tree_util.tree_map(lambda x, d: jnp.where(invalid, d, x), body, Body())
+    safe_body = jax.tree_util.tree_map(lambda x, d: jnp.where(invalid, d, x), body, model.default_body())
     safe_shoe = jax.tree_util.tree_map(lambda x, d: jnp.where(invalid, d, x), shoe, Shoe.hard())
-    safe_y0 = jnp.where(invalid, touchdown_state(0.6), y0)
+    safe_y0 = jnp.where(invalid, model.touchdown_state(0.6), y0)
     safe_area = jnp.where(invalid, 2.0, area)
     ts = jnp.linspace(0.0, t1, n_save) if ts is None else jnp.asarray(ts)
     saveat = diffrax.SaveAt(t0=True, steps=True) if save_steps else diffrax.SaveAt(ts=ts)
@@ -140,7 +144,7 @@ def _solve(
         fine_ts = jnp.concatenate([uniform[:1], head, uniform[1:]])
         saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(ts=fine_ts)])
     solution = diffrax.diffeqsolve(
-        diffrax.ODETerm(vector_field),
+        diffrax.ODETerm(model.vector_field),
         Tsit5(),
         t0=0.0,
         t1=t1,
@@ -173,7 +177,7 @@ def _solve(
     states = jnp.where(status == 0, ys, jnp.nan)
     if n_fine:
         fine_states = jnp.where(status == 0, fine_states, jnp.nan)
-    grf = ground_force(states, body, shoe, area)  # the metrics' own expression: computed once
+    grf = model.ground_force(states, body, shoe, area)  # the metrics' own expression: computed once
     return Run(
         ts=ts,
         states=states,
@@ -185,6 +189,7 @@ def _solve(
         area=jnp.asarray(area),
         fine_ts=fine_ts if n_fine else None,
         fine_states=fine_states,
+        model=model,
     )
 
 
@@ -192,6 +197,7 @@ def simulate(
     body: Body,
     shoe: Shoe,
     *,
+    model: Model | str | None = None,
     v0=0.6,
     t1: float = 0.25,
     area=2.0,
@@ -206,12 +212,13 @@ def simulate(
     """Simulate heel-strike running from touchdown (section 2), jit-, vmap- and grad-able.
 
     Args:
-        body: masses, springs, dampers (Table 1 by default).
+        body: masses, springs, dampers (Table 1 by default); for another ``model``, its body record.
         shoe: contact-law parameters a-e (Table 2).
+        model: the model (a ``wobblejax.models.Model`` or a registered name); default Liu & Nigg (2000).
         v0: touchdown velocity of all masses (m/s, downward); ignored if ``y0`` is given.
         t1: simulated duration (s); 0.25 s in the paper. Sets the output shape, so it is static.
         area: contact-area factor A_c (2 for running, as in the paper).
-        y0: optional initial state (8,): x1..x4 (m, downward), v1..v4 (m/s).
+        y0: optional initial state (n,) of the model's ``state_names``: x1..x4 (m, downward), v1..v4 (m/s).
         save_dt: spacing of the saved samples (s); metrics refine peaks between samples.
         rtol, atol: tolerances of the adaptive Tsit5 solver (passed as arrays: no recompile).
         max_steps: solver step limit; reaching it sets ``status = 2`` (or raises if ``throw``).
@@ -226,6 +233,7 @@ def simulate(
     Returns:
         A :class:`Run` with ``ts`` (s), ``states`` and ``grf`` (N).
     """
+    model = DEFAULT if model is None else get_model(model)
     n_save = save_count(t1, save_dt)
     if not isinstance(max_steps, int) or max_steps <= 0:
         raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
@@ -236,11 +244,12 @@ def simulate(
         check_scalar("v0", v0, "m/s", nonnegative=True)  # touchdown: moving down (or at rest)
         # Under jit/vmap (a traced v0) the check above cannot see it: v0 < 0 makes the state NaN,
         # which the solve reports as invalid input (status 1, or the error with throw=True).
-        y0 = jnp.where(jnp.asarray(v0) >= 0, touchdown_state(v0), jnp.nan)
+        y0 = jnp.where(jnp.asarray(v0) >= 0, model.touchdown_state(v0), jnp.nan)
     else:
         y0 = jnp.asarray(y0, dtype=jnp.float64)
-        if y0.shape[-1:] != (8,):
-            raise ValueError(f"y0 must have shape (8,), got {y0.shape}")
+        size = len(model.state_names)
+        if y0.shape[-1:] != (size,):
+            raise ValueError(f"y0 must have shape ({size},), got {y0.shape}")
         check_scalar("y0", y0, "")
     dtype = jnp.float64
     from ._programs import solve  # _solve as a stored program where the inputs are concrete
@@ -257,6 +266,7 @@ def simulate(
         max_steps=max_steps,
         adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
         n_fine=fine_count(t1),
+        model=model,
     )
     if not throw:
         return run

@@ -20,7 +20,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._model import touchdown_state
 from ._names import (
     DEFAULT_ATOL,
     DEFAULT_MAX_STEPS,
@@ -34,11 +33,12 @@ from ._names import (
     RECORD_ROWS,
     save_count,
 )
-from ._params import Body, Shoe, split_mass, to_columns, unchecked
+from ._params import Body, Shoe, split_mass, to_columns
 from ._processes import barrier
 from ._progress import chunk_bar
 from ._results import FLAG_NAMES, BatchResult, SweepResult
 from ._store import ChunkStore, fingerprint
+from .models import DEFAULT, Model, get_model
 
 #: rtol of the batch path at the solver's steps (``save_dt=None``; on a save grid, simulate's
 #: ``DEFAULT_RTOL``): with every feature finished on the solution its metrics stay within 1e-5 here
@@ -80,7 +80,7 @@ def save_times(t1: float, save_dt: float) -> np.ndarray:
 
 
 @functools.cache
-def _grid_chunk():
+def _grid_chunk(model: Model = DEFAULT):
     """The compiled chunk of the grid mode (``save_dt`` given): ``simulate`` + metrics of every member,
     vmapped, one jit. Built on first use: it needs diffrax and equinox, which the batch integrator's
     path (every default batch and sweep) does not import."""
@@ -97,14 +97,14 @@ def _grid_chunk():
         ts = None if save_dt is None else save_times(t1, save_dt)
 
         def one(values):
-            body, shoe = unchecked(values)  # bad values reach simulate's in-jit check: status 1, not an exception
+            body, shoe = model.unchecked(values)  # bad values reach simulate's in-jit check: status 1, not an exception
             # The one solve path of simulate (throw=False), saving at the batch save times.
             # v0 < 0 (moving up at "touchdown") is invalid input, as in simulate: NaN makes it status 1.
-            y0 = jnp.where(values["v0"] >= 0, touchdown_state(values["v0"]), jnp.nan)
+            y0 = jnp.where(values["v0"] >= 0, model.touchdown_state(values["v0"]), jnp.nan)
             run = _solve(
                 body, shoe, y0, area, t1, rtol, atol, n_save=2 if ts is None else len(ts),
                 max_steps=max_steps, adjoint=diffrax.RecursiveCheckpointAdjoint(), ts=ts,
-                save_steps=ts is None, n_fine=0 if ts is None else fine_count(t1),
+                save_steps=ts is None, n_fine=0 if ts is None else fine_count(t1), model=model,
             )  # fmt: skip
             return run_metrics(run, polish=ts is None), run.status, run.num_steps
 
@@ -119,13 +119,14 @@ def _mesh(devices=None):
 
 
 def _compute_chunk(
-    members: dict[str, np.ndarray], settings: BatchSettings, mesh, rows: int = RECORD_ROWS
+    members: dict[str, np.ndarray], settings: BatchSettings, mesh, rows: int = RECORD_ROWS, model: Model = DEFAULT
 ) -> dict[str, np.ndarray]:
     """Run one padded chunk sharded over the mesh; return numpy arrays (on every process)."""
-    return _finish_chunk(_launch_chunk(members, settings, mesh, rows), members, settings, mesh, rows)
+    return _finish_chunk(_launch_chunk(members, settings, mesh, rows, model), members, settings, mesh, rows, model)
 
 
-def _launch_chunk(members: dict[str, np.ndarray], settings: BatchSettings, mesh, rows: int = RECORD_ROWS) -> dict:
+def _launch_chunk(members: dict[str, np.ndarray], settings: BatchSettings, mesh, rows: int = RECORD_ROWS,
+                  model: Model = DEFAULT) -> dict:  # fmt: skip
     """Start one padded chunk sharded over the mesh; returns its outputs as jax arrays, which may
     still be computing (JAX dispatches asynchronously: ``_run_members`` starts the next chunk before
     it reads this one, so that no device waits for the host or for another device between chunks).
@@ -140,16 +141,17 @@ def _launch_chunk(members: dict[str, np.ndarray], settings: BatchSettings, mesh,
     if settings.save_dt is None:
         from ._programs import batch  # _batch.compiled(...)(...) as a stored program (traced once across processes)
 
-        tree = batch(mesh, settings.t1, rows, global_in, *scalars, jnp.int32(settings.max_steps))
+        tree = batch(mesh, settings.t1, rows, global_in, *scalars, jnp.int32(settings.max_steps), model)
     else:
-        m, status, steps = _grid_chunk()(global_in, *scalars, t1=settings.t1, save_dt=settings.save_dt,
+        m, status, steps = _grid_chunk(model)(global_in, *scalars, t1=settings.t1, save_dt=settings.save_dt,
                                   max_steps=settings.max_steps)  # fmt: skip
         tree = {**{name: getattr(m, name) for name in METRIC_KEYS}, **{n: getattr(m, n) for n in FLAG_NAMES}}
         tree.update(status=status, num_steps=steps, short=jnp.zeros_like(status, bool))
     return tree
 
 
-def _finish_chunk(tree: dict, members: dict[str, np.ndarray], settings: BatchSettings, mesh, rows: int) -> dict:
+def _finish_chunk(tree: dict, members: dict[str, np.ndarray], settings: BatchSettings, mesh, rows: int,
+                  model: Model = DEFAULT) -> dict:  # fmt: skip
     """The numpy outputs of a launched chunk (on every process), with the members that outgrew the
     step limit or the record of the rise run again."""
     if jax.process_count() > 1:
@@ -169,7 +171,7 @@ def _finish_chunk(tree: dict, members: dict[str, np.ndarray], settings: BatchSet
         picked = np.concatenate([again, np.repeat(again[-1:], size - again.size)])
         larger = dataclasses.replace(settings, max_steps=settings.retry_max_steps or settings.max_steps, retry_max_steps=0)
         redo = _compute_chunk({k: v[picked] for k, v in members.items()}, larger, mesh,
-                              rows=4 * rows if short.any() else rows)  # fmt: skip
+                              rows=4 * rows if short.any() else rows, model=model)  # fmt: skip
         for k in part:
             part[k][again] = redo[k][: again.size]
     elif short.any():  # a rise longer than the longest record: reported as a step limit, never truncated
@@ -224,7 +226,8 @@ def _batch_size(*trees) -> int:
 # The driver.
 
 
-def _run_members(members, settings, *, chunk_size, progress, out, resume, devices=None, desc="sweep"):
+def _run_members(members, settings, *, chunk_size, progress, out, resume, devices=None, desc="sweep",
+                 model: Model = DEFAULT):  # fmt: skip
     n = len(members["v0"])
     mesh = _mesh(devices)
     ndev = mesh.devices.size
@@ -239,7 +242,8 @@ def _run_members(members, settings, *, chunk_size, progress, out, resume, device
     n_chunks = max(1, math.ceil(n / chunk_size))
     store = None
     if out is not None:
-        key = fingerprint(members, dataclasses.asdict(settings), chunk_size, ndev)
+        described = dataclasses.asdict(settings) | ({} if model == DEFAULT else {"model": repr(model)})
+        key = fingerprint(members, described, chunk_size, ndev)
         store = ChunkStore(out, key, n, chunk_size, resume, devices=ndev)
     elif resume:
         raise ValueError("resume=True needs out=, the directory to resume from (CLI: --resume needs --out)")
@@ -283,7 +287,7 @@ def _run_members(members, settings, *, chunk_size, progress, out, resume, device
         nonlocal computed
         k, chunk, launched = running.pop(0)
         start, stop = bounds[k]
-        outputs = _finish_chunk(launched, chunk, settings, mesh, RECORD_ROWS)
+        outputs = _finish_chunk(launched, chunk, settings, mesh, RECORD_ROWS, model)
         parts[k] = {key: v[: stop - start] for key, v in outputs.items()}
         if store is not None:
             store.save(k, start, stop, parts[k])
@@ -300,7 +304,7 @@ def _run_members(members, settings, *, chunk_size, progress, out, resume, device
                 pad = chunk_size - (stop - start)
                 chunk = {key: np.concatenate([v[start:stop], np.repeat(v[stop - 1 : stop], pad)])
                          for key, v in members.items()}  # fmt: skip
-                running.append((k, chunk, _launch_chunk(chunk, settings, mesh)))
+                running.append((k, chunk, _launch_chunk(chunk, settings, mesh, model=model)))
                 if len(running) > 1:  # read the previous chunk while this one computes
                     finish()
             else:
@@ -372,6 +376,7 @@ def simulate_batch(
     out=None,
     resume: bool = False,
     devices=None,
+    model: Model | str | None = None,
 ) -> BatchResult:
     """Metrics of an arbitrary batch: Body/Shoe pytrees whose leaves are scalars or shape (n,), v0s (m/s).
 
@@ -380,7 +385,8 @@ def simulate_batch(
     step limit) gets its ``status`` code and NaN metrics, the others go on.
 
     Args:
-        bodies, shoes, v0s: the members; scalars broadcast. Bodies/Shoes with out-of-range values
+        bodies, shoes, v0s: the members (``bodies``: the model's body records); scalars broadcast.
+            Bodies/Shoes with out-of-range values
             can be built with ``jax.tree_util.tree_map`` from valid ones (they become status 1).
         t1, area, atol: as in :func:`wobblejax.simulate`.
         rtol: default ``BATCH_RTOL`` (1e-6) at the solver's steps, simulate's 1e-7 on a save grid.
@@ -396,19 +402,21 @@ def simulate_batch(
         out: a directory; each finished chunk is written there atomically, so a killed run loses
             at most the chunk in flight. ``resume=True`` reads the finished chunks back and computes
             only the rest (the directory's manifest must fingerprint the same batch).
+        model: the model of every member (``wobblejax.models``); default Liu & Nigg (2000).
 
     The batch axis is sharded over ``devices`` (default ``jax.devices()``): every local device and, after
     ``jax.distributed.initialize``, every process; each process computes its share and all
     processes receive the full result in member order.
     """
+    model = DEFAULT if model is None else get_model(model)
     v0s = np.asarray(v0s, dtype=np.float64)  # a list of velocities is one leaf, not many scalars
     n = _batch_size(bodies, shoes, v0s)
-    members = {name: _leaf(getattr(bodies, name), n, name) for name in Body.FIELDS}
+    members = {name: _leaf(getattr(bodies, name), n, name) for name in model.body_fields}
     members.update({name: _leaf(getattr(shoes, name), n, name) for name in Shoe.FIELDS})
     members["v0"] = _leaf(v0s, n, "v0s")
     settings = BatchSettings.checked(t1, area, save_dt, rtol, atol, max_steps)
     columns, counts = _run_members(members, settings, chunk_size=chunk_size, progress=progress, out=out,
-                                   resume=resume, devices=devices, desc="batch")  # fmt: skip
+                                   resume=resume, devices=devices, desc="batch", model=model)  # fmt: skip
     return BatchResult(columns, (n,), **counts)
 
 
