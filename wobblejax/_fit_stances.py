@@ -426,11 +426,11 @@ def fit_stances(
     v0s = np.array([result.values[f"v0_{k + 1}"] for k in range(n_k)])
     dts = np.array([result.values[f"dt_{k + 1}"] for k in range(n_k)])
     model_all = np.asarray(result.residuals).reshape(F.shape) + F  # residual = model - measured where W = 1
-    model = [model_all[k, : len(t)] for k, t in enumerate(ts)]
-    pooled_f, pooled_m = np.concatenate(fs), np.concatenate(model)
+    curves = [model_all[k, : len(t)] for k, t in enumerate(ts)]
+    pooled_f, pooled_m = np.concatenate(fs), np.concatenate(curves)
     ss_res = float(np.sum((pooled_m - pooled_f) ** 2))
     r2 = 1 - ss_res / float(np.sum((pooled_f - pooled_f.mean()) ** 2))
-    r2_k = np.array([1 - np.sum((m - f) ** 2) / np.sum((f - f.mean()) ** 2) for m, f in zip(model, fs)])
+    r2_k = np.array([1 - np.sum((m - f) ** 2) / np.sum((f - f.mean()) ** 2) for m, f in zip(curves, fs)])
     rmse = math.sqrt(ss_res / pooled_f.size)
     impact = _impact_errors(stances, picks, fitted_body, fitted_shoe, area, [_touchdown(values, v, model) for v in v0s],
                             dts, model)  # fmt: skip
@@ -441,7 +441,7 @@ def fit_stances(
             poorly.append(n)
     return StanceFit(
         values={n: result.values[n] for n in free}, v0=v0s, dt=dts, result=result, body=fitted_body,
-        shoe=fitted_shoe, area=area, stances_used=picks, ts=ts, grf=fs, model=model, r2=r2, r2_per_stance=r2_k,
+        shoe=fitted_shoe, area=area, stances_used=picks, ts=ts, grf=fs, model=curves, r2=r2, r2_per_stance=r2_k,
         rmse_N=rmse, rmse_BW=rmse / (mass * GRAVITY), impact=impact, screened=int(screen), screen_r2=screen_r2,
         screen_r2_worst=screen_r2_worst, screen_impact_error=screen_impact_error, screen_values=screen_values,
         screen_dt=screen_dt, notes=notes, poorly_determined=poorly, model_spec=model,
