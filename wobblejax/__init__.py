@@ -48,6 +48,7 @@ _EXPORTS = {
                     "_sensitivity"),
     **dict.fromkeys(("STATUS", "Run", "SolveError", "simulate"), "_simulate"),
     **dict.fromkeys(("Stance", "Stances", "stances"), "_stances"),
+    **dict.fromkeys(("StudyResult", "study"), "_study"),
     "lowpass": "_lowpass",
     **dict.fromkeys(("BatchResult", "Metrics", "SweepResult"), "_results"),
     **dict.fromkeys(("simulate_batch", "sweep"), "_sweep"),

@@ -27,6 +27,7 @@ COMMANDS = {
     "stances": "wobblejax._commands.stances",
     "fit-body": "wobblejax._commands.fit_body",
     "identify": "wobblejax._commands.identify",
+    "study": "wobblejax._commands.study",
     "pendulum": "wobblejax._commands.pendulum",
     "fit-shoe": "wobblejax._commands.fit_shoe",
 }
