@@ -59,15 +59,22 @@ def configure_worker() -> None:
         enable_compilation_cache(os.environ["WOBBLEJAX_CACHE_DIR"])
 
 
+def require() -> None:
+    """ImportError (one line, naming the extra) where dask's distributed scheduler is not installed."""
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise ImportError(_INSTALL) from None
+
+
 @contextlib.contextmanager
 def client(*, workers: int | None = None, scheduler: str | None = None):
     """A ``distributed.Client``: of the running scheduler at ``scheduler`` (``tcp://host:8786``), else of a
     LocalCluster of ``workers`` processes (default: the cores), one thread each, closed at the end.
     ImportError (one line, naming the extra) without dask; ValueError for a bad worker count."""
-    try:
-        from distributed import Client, LocalCluster
-    except ImportError:
-        raise ImportError(_INSTALL) from None
+    require()
+    from distributed import Client, LocalCluster
+
     if scheduler is not None and workers is not None:
         raise ValueError("give workers (a cluster on this machine) or scheduler (a running one), not both")
     if scheduler is not None:

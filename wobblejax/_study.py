@@ -259,19 +259,22 @@ def study(
     tasks = _plan(files, rate=rate, vertical=vertical, mass=mass, masses=masses, models=models, lowpass=lowpass,
                   settings=QUICK if quick else FULL)  # fmt: skip
     out = _check_out(out)
+    from . import _dask
+
+    _dask.require()  # before anything is written: without the extra, one line naming it
     done = _current(out, tasks) if resume else {}
     todo = {name: spec for name, spec in tasks.items() if name not in done}
     results = dict(done)
     if todo:
-        from . import _dask
-
         with _dask.client(workers=workers, scheduler=scheduler) as client:
+            _make(out / TASKS)
             for name, result in _dask.map_tasks(client, run_task, todo, progress=progress, label="study"):
                 _write_json(out / TASKS / f"{name}.json", result)
                 results[name] = result
     rows = [_row(results[name]) for name in tasks]
     from ._plot.study import plot_study
 
+    _make(out)
     table, figure = out / TABLE, out / FIGURE
     _write_table(table, rows)
     from ._plot import save_figure
@@ -347,7 +350,7 @@ def _own(name: str) -> bool:
 
 
 def _check_out(out) -> Path:
-    """``out`` made if absent; refused (one line) where it is a file or holds what a study does not write."""
+    """Refuse ``out`` (one line) where it is a file, holds what a study does not write, or cannot be made."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"out {out}: exists and is not a directory")
@@ -356,11 +359,17 @@ def _check_out(out) -> Path:
         if foreign:
             raise ValueError(f"out {out}: holds files that are not a wobblejax study ({', '.join(foreign[:3])}); "
                              "choose a new or empty folder")  # fmt: skip
-    try:
-        (out / TASKS).mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise ValueError(f"out {out}: {err.strerror or err}") from None
+    parent = next((p for p in out.absolute().parents if p.exists()), Path("/"))
+    if not (out.is_dir() or (parent.is_dir() and os.access(parent, os.W_OK))):
+        raise ValueError(f"out {out}: {parent} is not a writable directory")
     return out
+
+
+def _make(folder: Path) -> None:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ValueError(f"out {folder.parent}: {err.strerror or err}") from None
 
 
 def _current(out: Path, tasks: Mapping[str, dict]) -> dict[str, dict]:
