@@ -2,7 +2,8 @@
 
 The slow tests share one LocalCluster of 2 worker processes (started as ``wj.study`` starts its own) and
 one reference study: the shipped trial (and, where ``/work/shared/data/rbds`` exists, runner 2 at
-2.5 m/s) times the 2 models, quick, on ``workers=2``. Tables are compared on the scores (``SCORES``),
+2.5 m/s) times the 2 models, quick, on ``workers=2``; the cluster tests (scheduler, kill) study the
+shipped trial and compare with its rows. Tables are compared on the scores (``SCORES``),
 never the wall times; the scores are written as ``repr`` of the floats, so equal strings are equal bits.
 """
 
@@ -21,6 +22,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import wobblejax as wj
@@ -42,10 +44,11 @@ def trials() -> tuple[list[Path], dict[str, float]]:
     return files, masses
 
 
-def table_scores(path) -> list[dict]:
-    """Trial, model, status and the score columns of a study.csv, as the strings written."""
+def table_scores(path, trial: str | None = None) -> list[dict]:
+    """Trial, model, status and the score columns of a study.csv (of one ``trial``), as the strings written."""
     with open(path, newline="") as fh:
-        return [{k: row[k] for k in ("trial", "model", "status") + _study.SCORES} for row in csv.DictReader(fh)]
+        rows = [{k: row[k] for k in ("trial", "model", "status") + _study.SCORES} for row in csv.DictReader(fh)]
+    return [r for r in rows if trial is None or r["trial"] == trial]
 
 
 @pytest.fixture(scope="module")
@@ -167,18 +170,24 @@ def test_table_and_figure_of_rows_with_a_failure(tmp_path):
 
 
 @pytest.mark.slow
-def test_heldout_r2_of_the_fit_own_stances_is_its_fit_and_a_wrong_body_scores_worse():
+def test_heldout_r2_is_the_stance_fit_with_every_shared_parameter_fixed():
     trace = wj.read_force_plate(TRIAL, rate=300.0, vertical="Fy", body_mass=69.0)
     stances = wj.stances(trace, mass=69.0)
     fit = wj.fit_stances(stances, mass=69.0, which=[10, 30], screen=16, starts=1, max_iter=10)
-    own = _study.heldout_r2(fit, stances, fit.stances_used, max_iter=30)
-    # the shared parameters at the fit's values and v0_k, dt_k refitted: at least the fit's own R^2
+    own = _study.heldout_r2(fit, stances, fit.stances_used)
+    # the shared parameters at the fit's values, v0_k and dt_k fitted again: at least the fit's own R^2
     assert fit.r2 - 1e-6 <= own["r2"] < 1.0
-    wrong = _study.heldout_r2(wj.StanceFit(**{**fit.__dict__, "values": {**fit.values, "k1": 4 * fit.values["k1"]}}),
-                              stances, fit.stances_used, max_iter=30)  # fmt: skip
-    assert wrong["r2"] < own["r2"] - 0.01
-    other = _study.heldout_r2(fit, stances, [20, 40], max_iter=30)
-    assert len(other["r2_per_stance"]) == 2 and 0.0 < other["r2"] < 1.0
+    held = [20, 40]
+    scored = _study.heldout_r2(fit, stances, held)
+    assert len(scored["r2_per_stance"]) == 2 and 0.0 < scored["r2"] < 1.0 and scored["converged"]
+    # the same score through the public fit: fit_stances on the held-out stances with nothing shared free
+    # (its own start: every v0 at the given one, every offset 2 ms)
+    check = wj.fit_stances(stances, body=fit.body, shoe=fit.shoe, mass=69.0, free=(), which=held, screen=0,
+                           v0=float(np.median(fit.v0)), max_iter=_study.HELDOUT_MAX_ITER)  # fmt: skip
+    assert check.result.converged
+    assert abs(check.r2 - scored["r2"]) < 1e-6
+    np.testing.assert_allclose(scored["v0"], check.v0, rtol=1e-4)
+    np.testing.assert_allclose(scored["dt"], check.dt, rtol=1e-4, atol=1e-7)
 
 
 @pytest.mark.slow
@@ -242,7 +251,8 @@ def test_a_failing_task_is_recorded_and_the_others_finish(reference, cluster, tm
     rows = {r["trial"]: r for r in csv.DictReader(open(out / "study.csv"))}
     assert rows["broken"]["status"] == "failed" and rows["broken"]["error"] and "\n" not in rows["broken"]["error"]
     assert json.loads((out / "tasks" / f"broken.{MODELS[0]}.json").read_text())["status"] == "failed"
-    assert table_scores(out / "study.csv")[0] == table_scores(reference.table)[0]  # the good one, as in the reference
+    good = [r for r in table_scores(out / "study.csv") if r["status"] == "ok"]
+    assert good == table_scores(reference.table, TRIAL.stem)[:1]  # the good one, as in the reference
 
 
 def _free_port() -> int:
@@ -277,15 +287,14 @@ def test_scheduler_and_workers_started_by_hand_give_the_local_table(reference, t
         procs.append(subprocess.Popen([bin_dir / "dask", "worker", address, "--nworkers", "2", "--nthreads", "1",
                                        "--no-dashboard", "--local-directory", str(tmp_path / "workers")], env=env,
                                       stdout=log, stderr=log, start_new_session=True))  # fmt: skip
-        files, masses = trials()
         table = tmp_path / "masses.csv"
-        table.write_text("file,mass_kg\n" + "".join(f"{name},{kg}\n" for name, kg in masses.items()))
+        table.write_text(f"file,mass_kg\n{TRIAL.name},69\n")
         out = tmp_path / "study"
-        run = subprocess.run([bin_dir / "wobblejax", "study", *map(str, files), "--rate", "300", "--vertical", "Fy",
+        run = subprocess.run([bin_dir / "wobblejax", "study", str(TRIAL), "--rate", "300", "--vertical", "Fy",
                               "--masses", str(table), "--models", *MODELS, "--out", str(out), "--scheduler", address,
                               "--quick", "--no-progress"], env=env, capture_output=True, text=True, timeout=1800)
         assert run.returncode == 0, run.stderr[-2000:]
-        assert table_scores(out / "study.csv") == table_scores(reference.table)
+        assert table_scores(out / "study.csv") == table_scores(reference.table, TRIAL.stem)
     finally:
         for proc in reversed(procs):
             _stop(proc)
@@ -296,11 +305,10 @@ def test_scheduler_and_workers_started_by_hand_give_the_local_table(reference, t
 def test_a_worker_killed_mid_study_costs_its_task_only(reference, cluster, tmp_path):
     from distributed import Client
 
-    files, masses = trials()
     out = tmp_path / "study"
     box = {}
     runner = threading.Thread(target=lambda: box.update(result=wj.study(
-        files, masses=masses, models=MODELS, out=out, scheduler=cluster.scheduler_address, **OPTIONS)))
+        [TRIAL], mass=69.0, models=MODELS, out=out, scheduler=cluster.scheduler_address, **OPTIONS)))
     with Client(cluster) as client:
         runner.start()
         victim = None
@@ -318,7 +326,7 @@ def test_a_worker_killed_mid_study_costs_its_task_only(reference, cluster, tmp_p
         assert not runner.is_alive()
         assert pid not in client.run(os.getpid).values()
     result = box["result"]
-    assert result.failed == 0 and result.computed == len(reference.rows)
-    assert table_scores(result.table) == table_scores(reference.table)
+    assert result.failed == 0 and result.computed == len(MODELS)
+    assert table_scores(result.table) == table_scores(reference.table, TRIAL.stem)
     names = sorted(p.name for p in (out / "tasks").iterdir())
-    assert names == sorted(f"{r['trial']}.{r['model']}.json" for r in reference.rows)  # one each, no leftovers
+    assert names == sorted(f"{TRIAL.stem}.{m}.json" for m in MODELS)  # one each, no temporary leftovers

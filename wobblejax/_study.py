@@ -47,6 +47,9 @@ DEFAULT_MODELS = ("liu_nigg_2000",)
 #: the starts and the iterations of :func:`wobblejax.fit_stances`. ``QUICK``: for tests and trials runs.
 FULL = {"fit": 10, "heldout": 10, "screen": 2048, "starts": 3, "max_iter": 60, "seed": 0}
 QUICK = {"fit": 3, "heldout": 2, "screen": 16, "starts": 1, "max_iter": 10, "seed": 0}
+#: The held-out scoring's iteration limit: its problem is small (each stance's v0 and dt), and it must
+#: converge for the score to mean anything, whatever limit the fit itself had.
+HELDOUT_MAX_ITER = 100
 TASKS = "tasks"  # the folder of the task results inside ``out``
 TABLE, FIGURE = "study.csv", "study.png"
 FORMAT = "wobblejax-study-1"
@@ -96,11 +99,13 @@ def picks(n: int, fit: int, heldout: int) -> tuple[list[int], list[int]]:
     return sorted(fitted), sorted(k for k in spread if k not in fitted)
 
 
-def heldout_r2(fit, stances, held: Sequence[int], *, window="active", samples: str = "raw", max_iter: int = 60):
+def heldout_r2(fit, stances, held: Sequence[int], *, window="active", samples: str = "raw",
+               max_iter: int = HELDOUT_MAX_ITER):
     """Score a stance fit on stances it did not see: the shared parameters fixed at ``fit``'s values, each
     held-out stance's own touchdown velocity ``v0_k`` (m/s) and offset ``dt_k`` (s) fitted (within
     ``StanceFit.V0_RANGE`` and ``DT_RANGE``, from the fitted stances' medians), the residuals of
-    :func:`wobblejax.fit_stances` over the same window.
+    :func:`wobblejax.fit_stances` over the same window: the score ``fit_stances(stances, body=fit.body,
+    shoe=fit.shoe, free=(), which=held)`` gives, but with the prototype's ``v_lower_ratio`` held too.
 
     Args:
         fit: a :class:`wobblejax.StanceFit`; ``stances``: the :class:`wobblejax.Stances` it came from.
@@ -184,7 +189,7 @@ def _score(spec: Mapping) -> dict:
     free = wj.StanceFit.DEFAULT_FREE + tuple(spec["extra_free"])
     fit = wj.fit_stances(stances, mass=kg, free=free, which=fitted, screen=s["screen"], starts=s["starts"],
                          max_iter=s["max_iter"], seed=s["seed"])  # fmt: skip
-    held_out = heldout_r2(fit, stances, held, max_iter=s["max_iter"]) if held else None
+    held_out = heldout_r2(fit, stances, held, max_iter=HELDOUT_MAX_ITER) if held else None
     shared = list(fit.values)
     return {
         "r2": float(fit.r2),
