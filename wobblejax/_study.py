@@ -153,7 +153,8 @@ def task_spec(path, model: str, *, rate, vertical, mass, lowpass, settings: Mapp
 
     return {"file": str(Path(path).absolute()), "sha256": file_hash(path), "trial": Path(path).stem, "model": model,
             "extra_free": list(MODELS[model][0]), "rate_hz": rate, "vertical": vertical, "mass_kg": mass,
-            "lowpass_hz": lowpass, "settings": dict(settings), "version": __version__, "format": FORMAT}  # fmt: skip
+            "lowpass_hz": lowpass, "settings": dict(settings), "heldout_max_iter": HELDOUT_MAX_ITER,
+            "version": __version__, "format": FORMAT}  # fmt: skip
 
 
 def run_task(spec: Mapping) -> dict:
