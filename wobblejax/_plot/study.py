@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
+import textwrap
 
 import numpy as np
 
 from . import colormap, subplots
 
 PANELS = (("heldout_r2", "held-out R^2", 1.0), ("impact_peak_error", "impact peak error (%)", 100.0),
-          ("pinned", "shared parameters pinned (95% CI within x2)", 1.0))  # fmt: skip
+          ("pinned", "parameters pinned\n(95% CI within x2)", 1.0))  # fmt: skip
 
 
 def plot_study(rows):
@@ -45,11 +46,14 @@ def plot_study(rows):
                 ax.set_ylim(-0.5, max(shared) + 0.5)
                 ax.set_yticks(np.arange(0, max(shared) + 1))
     axes[0].legend(fontsize=8, loc="best")
+    axes[-1].set_xlim(-0.5, len(trials) - 0.5)
     axes[-1].set_xticks(range(len(trials)))
     axes[-1].set_xticklabels(trials, rotation=20, ha="right", fontsize=8)
-    axes[0].set_title(f"study: {len(trials)} trials x {len(models)} models")
+    axes[0].set_title(f"study: {len(trials)} trial(s) x {len(models)} model(s)")
+    note = ""
     if missing:
         shown = "; ".join(missing[:6]) + (f"; and {len(missing) - 6} more" if len(missing) > 6 else "")
-        fig.text(0.01, 0.005, f"not shown: {shown}", fontsize=7, va="bottom")
-    fig.tight_layout(rect=(0, 0.03 if missing else 0, 1, 1))
+        note = "\n".join(textwrap.wrap(f"not shown (no value): {shown}", 110))
+        fig.text(0.01, 0.005, note, fontsize=7, va="bottom")
+    fig.tight_layout(rect=(0, 0.02 * (note.count("\n") + 1) if note else 0, 1, 1))
     return fig
