@@ -93,6 +93,20 @@ def test_unknown_model_is_one_line_exit_2_and_nothing_written(tmp_path, capsys):
     assert not out.exists()
 
 
+def test_help_and_a_bad_model_answer_before_jax_is_imported(tmp_path):
+    from test_cli_fast import _PROBE
+
+    argvs = [["study", "--help"], ["study", str(TRIAL), "--mass", "69", "--models", "nope", "--out", "o"]]
+    done = subprocess.run([sys.executable, "-c", _PROBE, json.dumps(argvs)], capture_output=True, text=True,
+                          cwd=tmp_path, timeout=120)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    assert out["study --help"] == [0, "", []]
+    rc, err, heavy = out[" ".join(argvs[1])]
+    assert rc == 2 and "unknown model 'nope'" in err and heavy == []
+    assert not (tmp_path / "o").exists()
+
+
 def test_bad_masses_table_and_missing_mass_exit_2(tmp_path, capsys):
     table = tmp_path / "masses.csv"
     table.write_text("file,kg\nx,70\n")
