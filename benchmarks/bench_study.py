@@ -2,9 +2,10 @@
 
 ``python benchmarks/bench_study.py [--trials N] [--out DIR] [--xla-ab]``: the shipped trial (and the shared RBDS trials
 where ``/work/shared/data/rbds`` exists, up to ``--trials``) times the 2 models, ``quick``, first on
-``workers=1`` then on ``workers=2``, each in a fresh folder (every task computed). Prints a Markdown section
-(date, machine, jax version, load average, the two wall times, the ratio, each task's time) and the RBDS
-projection (28 runners x 3 speeds x 2 models on 1, 8 and 64 workers) from the measured per-task times:
+``workers=1`` then on ``workers=2``, each in a fresh folder (every task computed), after an untimed first pass
+that fills the persistent compilation cache (else the first configuration pays every cold compile). Prints a
+Markdown section (date, machine, jax version, load average, the two wall times, the ratio, each task's time) and the
+RBDS projection (28 runners x 3 speeds x 2 models on 1, 8 and 64 workers) from the measured per-task times:
 ideal scheduling of equal tasks, ``ceil(tasks / workers) * mean task time``, plus the measured start-up.
 ``--xla-ab`` instead times one task (the shipped trial, the first model, quick) in fresh processes with and
 without the workers' ``WORKER_XLA_FLAGS``, alternately, twice each (the compilation cache warm after the first).
@@ -103,6 +104,7 @@ def main() -> None:
         return xla_ab()
     files = trials(args.trials)
     scratch = Path(args.out or tempfile.mkdtemp(prefix="bench_study."))
+    run(files, 2, scratch / "warm")  # a first pass fills the compilation cache: both timed runs then find it warm
     load0 = os.getloadavg()
     wall1, rows1 = run(files, 1, scratch / "w1")
     wall2, rows2 = run(files, 2, scratch / "w2")
@@ -119,7 +121,8 @@ def main() -> None:
     print("\n# A quick study on 1 and 2 local Dask workers (issue 32)\n")
     print(f"`python benchmarks/bench_study.py --trials {args.trials}`, {stamp}, {os.cpu_count()} cores ({cpu_name()}), "
           f"jax {jax.__version__}; load average {load0[0]:.1f} before, {load1[0]:.1f} after (1 min); {n} tasks "
-          f"({len(files)} trial(s) x {len(_study.MODELS)} models), quick settings {_study.QUICK}.\n")
+          f"({len(files)} trial(s) x {len(_study.MODELS)} models), quick settings {_study.QUICK}, after an untimed "
+          "pass that warmed the compilation cache.\n")
     print("| workers | study wall time | throughput (tasks/min) | per-task wall times (s) |")
     print("|---|---|---|---|")
     print(f"| 1 | {wall1:.0f} s | {60 * n / wall1:.2f} | {', '.join(f'{t:.0f}' for t in t1)} |")
