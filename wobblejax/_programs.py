@@ -390,14 +390,17 @@ def batch(mesh, t1: float, rows: int, members: dict, area, rtol, atol, max_steps
     program (``members`` sharded over the mesh's devices, as ``_sweep._launch_chunk`` places them);
     returns its jax arrays without waiting for them (the sweep starts the next chunk meanwhile). A
     model from outside the package runs the compiled function itself (not stored)."""
-    from ._batch import compiled
     from .models import DEFAULT
 
     model = DEFAULT if model is None else model
     if not _packaged(model):
+        from ._batch import compiled
+
         return compiled(mesh, t1, rows, model)(members, area, rtol, atol, max_steps)
 
-    def build():
+    def build():  # only where the program is not stored: a warm sweep imports neither _batch nor diffrax
+        from ._batch import compiled
+
         return compiled(mesh, t1, rows, model)
 
     devices = [int(d.id) for d in mesh.devices.flat]
