@@ -29,6 +29,11 @@ def cache_dir() -> Path | None:
     return Path(home or Path.home()) / ".cache" / "wobblejax" / "jax"
 
 
+def cache_enabled() -> bool:
+    """Whether ``enable_compilation_cache`` turned a cache on in this process."""
+    return bool(_ENABLED)
+
+
 def _unusable(why: str) -> None:
     """Run without a cache from now on, and say so once on stderr (a warning: the run goes on)."""
     if not _UNUSABLE:

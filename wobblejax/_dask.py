@@ -53,9 +53,9 @@ def configure_worker() -> None:
     if "jax" not in sys.modules:
         for name, value in worker_env().items():
             os.environ.setdefault(name, value)
-    from ._config import _ENABLED, enable_compilation_cache
+    from ._config import cache_enabled, enable_compilation_cache
 
-    if not _ENABLED and os.environ.get("WOBBLEJAX_CACHE_DIR"):
+    if not cache_enabled() and os.environ.get("WOBBLEJAX_CACHE_DIR"):
         enable_compilation_cache(os.environ["WOBBLEJAX_CACHE_DIR"])
 
 
