@@ -50,7 +50,7 @@ NOTES = """\
   rounding (the suite's references, tight tolerances; Table 1 / soft shoe impact peak 668.2309788005241 N both).
 - 2026-12-17, session 8, 022e2d7 -> 210b704: the grid's impact and active peaks and the fine window's impact polished
   in one vmapped search, the grid's and the fine window's take-offs in one (the searches take an interval's start,
-  length and state: `_polish_maxima_in`, `_take_off_in`). Compile (trace and lower), instructions: metrics
+  length and state: `polish_maxima_in`, `take_off_in`). Compile (trace and lower), instructions: metrics
   22.2 -> 19.4 s (8.5 -> 7.6 s), 35,769 -> 24,823; grad of the impact peak 47.8 -> 40.9 s, 69,304 -> 48,287; grad
   of the maximum loading rate 98.4 -> 82.3 s (30.1 -> 22.3 s), 121,183 -> 100,227; forward-mode gradient
   25.8 -> 21.8 s, 48,074 -> 26,268. The batch got slower to compile: 23.7 -> 33.3 s in this script (34.3 s on a

@@ -28,7 +28,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import least_squares
 
 import wobblejax as wj
-from wobblejax._config import enable_compilation_cache
+from wobblejax._programs import enable_compilation_cache
 
 NAMES = ("a", "b", "c", "d", "e")
 MASS = 8.5

@@ -141,7 +141,7 @@ per member on one core at rtol 1e-6: XLA's batched arithmetic is not the limit; 
    device each ran ~1.25x the throughput of one process with two devices.
 
 14. **Accuracy first: a 1 us first step, features polished on the solution, then rtol 1e-6 at the steps**
-   (2026-12-15; `INITIAL_STEP` in `_simulate.py`, `_polish` in `_metrics.py`, `BATCH_RTOL` in `_sweep.py`).
+   (2026-12-15; `INITIAL_STEP` in `_simulate.py`, `polish_feature` in `_metrics.py`, `BATCH_RTOL` in `_sweep.py`).
    Against the batch path at rtol 1e-12 on 64 random members (Table 1 and the shoe's a, c within 30%, b 1.3-1.6,
    d 0.65-0.85, e 0.9-1.15, v0 0.2-1.2), the old batch default (rtol 1e-7, at the steps) missed impact peaks by
    up to 5.5e-6, the average loading rate by 2.5e-5 and the maximum loading rate by 9.4e-5, in 142 mean steps.
@@ -173,7 +173,7 @@ per member on one core at rtol 1e-6: XLA's batched arithmetic is not the limit; 
    the package's own Tsit5 step (`_solver.Tsit5`, on `(8, B)`), vector field and contact law, diffrax's
    PIDController rule (I controller, its defaults, 100-ulp clip at t1) and error norm written out; the
    features tracked in the carry (impact/minimum flags, the running active maximum with the samples around
-   it, the take-off interval) and refined once after the loop with `_metrics`' `_refine_max`,
+   it, the take-off interval) and refined once after the loop with `_metrics`' `refine_max`,
    `_polish_maxima` and `_metrics_one` itself on a record of the rise (touchdown plus one row per loop
    iteration, 64 rows, a `dynamic_update_slice` at the shared iteration index; members whose rise outgrows
    it are rerun with 4x the rows). Same metrics as the replaced path to 6e-15 (impact peak), 6e-11 (active
@@ -401,10 +401,7 @@ res.to_csv("v0.csv"); res.plot("v0.png")
   `XLA_FLAGS=--xla_force_host_platform_device_count=$(nproc)` and the batch axis is sharded over all of them.
 - **GPU box**: install `jax[cuda12]`; the same call shards over every GPU that `jax.devices()` lists
   (raise `chunk_size`, e.g. 65536 members per device, to fill a GPU).
-- **Several hosts** (or processes): on every host run the same script, first calling
-  `jax.distributed.initialize(coordinator_address="host0:1234", num_processes=N, process_id=i)`
-  (on CPU also `jax.config.update("jax_cpu_collectives_implementation", "gloo")`). Each process computes its
-  share of every chunk; every process gets the whole result in member order; only process 0 writes `out=`.
+- **Several hosts**: a Dask cluster, `wj.sweep(..., scheduler="tcp://host0:8786")` (docs/sweeps.md).
 - **Kill and resume**: with `out=DIR` every finished chunk is written atomically to `DIR/chunk_NNNNNN.npz` beside
   a manifest fingerprinting the batch; `resume=True` reads them back and computes only the missing chunks.
 - **Benchmark**: `python benchmarks/bench_sweep.py` (needs the `bench` extra) rewrites this file.

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 import wobblejax as wj
-from wobblejax._config import enable_compilation_cache
+from wobblejax._programs import enable_compilation_cache
 
 TABLE2 = {"soft": wj.Shoe.soft(), "hard": wj.Shoe.hard()}
 NAMES = ("a", "b", "c", "d", "e")

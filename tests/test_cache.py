@@ -25,7 +25,7 @@ class Log(logging.Handler):
 log = logging.getLogger("jax._src.compiler")
 log.addHandler(Log()); log.setLevel(logging.DEBUG)
 import wobblejax as wj
-from wobblejax._config import enable_compilation_cache
+from wobblejax._programs import enable_compilation_cache
 enable_compilation_cache(sys.argv[1])
 run = wj.simulate(wj.Body(), wj.Shoe.hard(), t1=0.05)
 assert int(run.status) == 0
@@ -58,7 +58,7 @@ import json, sys, warnings
 import equinox  # before wobblejax: its runtime checks stay host callbacks (EQX_ON_ERROR unset)
 import wobblejax as wj
 from wobblejax import _programs
-from wobblejax._config import enable_compilation_cache
+from wobblejax._programs import enable_compilation_cache
 enable_compilation_cache(sys.argv[1])
 with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always")
@@ -239,7 +239,7 @@ import json, sys
 import numpy as np
 import wobblejax  # noqa: F401  (float64)
 from wobblejax import _config, _programs
-_config.enable_compilation_cache(sys.argv[1])
+_programs.enable_compilation_cache(sys.argv[1])
 import jax.numpy as jnp
 a = np.array([[4.0, 1.0], [1.0, 3.0]]); b = np.array([1.0, 2.0])
 out = _programs.run("solve2", lambda: lambda a, b: {"x": jnp.linalg.solve(a, b)}, (a, b))
@@ -286,3 +286,31 @@ def test_a_warm_sweep_with_a_figure_imports_neither_diffrax_nor_pyplot(tmp_path)
     assert second["events"]["loaded"] == ["batch"] and not second["events"]["traced"], second
     assert second["heavy"] == [], second
     assert (tmp_path / "s.png").stat().st_size > 10_000
+
+
+# The store is opt-in from the API: a plain process runs the numerics' own jitted functions (the store
+# is not even imported); after ``wj.enable_compilation_cache`` the same call goes through it, and the
+# two give the same Run to the last bit.
+_OPT_IN = r"""
+import json, sys
+import numpy as np
+import wobblejax as wj
+plain = wj.simulate(wj.Body(), wj.Shoe.hard(), t1=0.05)
+imported = "wobblejax._programs" in sys.modules
+wj.enable_compilation_cache(sys.argv[1])
+from wobblejax import _programs
+stored = wj.simulate(wj.Body(), wj.Shoe.hard(), t1=0.05)
+same = all(np.array_equal(np.asarray(getattr(plain, n)), np.asarray(getattr(stored, n)))
+           for n in ("ts", "states", "grf", "status", "num_steps", "fine_ts", "fine_states"))
+peak = float(wj.metrics(stored).impact_peak) == float(wj.metrics(plain).impact_peak)
+print(json.dumps({"imported": imported, "traced": _programs.EVENTS["traced"], "same": same, "peak": peak}))
+"""
+
+
+def test_the_store_is_opt_in_from_the_api_and_changes_no_bit(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "WOBBLEJAX_CACHE_DIR"}
+    done = subprocess.run([sys.executable, "-c", _OPT_IN, str(tmp_path)], capture_output=True, text=True,
+                          timeout=600, env=env)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    assert out == {"imported": False, "traced": ["solve", "metrics"], "same": True, "peak": True}, out

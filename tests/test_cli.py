@@ -188,7 +188,8 @@ def test_fig2b_draws_the_loading_phase_and_lines_that_follow_the_curve(small_res
 
 def test_sweep_figure_names_its_model_and_csv_keeps_typed_values(tmp_path):
     from wobblejax._names import METRIC_KEYS
-    from wobblejax._results import FLAG_NAMES, SweepResult
+    from wobblejax._results import FLAG_NAMES
+    from wobblejax._sweep import SweepResult
 
     grid = {"v0": np.linspace(0.2, 1.0, 5)}  # 0.6000000000000001 in the middle
     columns = {n: np.linspace(500.0, 900.0, 5) for n in METRIC_KEYS}

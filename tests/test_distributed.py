@@ -1,7 +1,7 @@
-"""Sharded sweeps: 2 host devices, and 2 processes on loopback (jax.distributed, gloo), equal to one device."""
+"""Sharded sweeps: 2 host devices equal one device; a sweep under jax.distributed is refused (Dask is
+the engine beyond one process)."""
 
 import os
-import socket
 import subprocess
 import sys
 import textwrap
@@ -12,8 +12,6 @@ import pytest
 
 import wobblejax as wj
 
-pytestmark = pytest.mark.slow  # fresh processes, each compiling the batch
-
 V0S = np.linspace(0.25, 1.15, 7)  # odd: the last chunk is padded
 K1S = [5e3, 7e3]
 FIELDS = list(wj.METRIC_KEYS) + ["has_impact_peak", "has_active_peak", "took_off"]
@@ -22,13 +20,13 @@ _WORK = textwrap.dedent(
     """
     import numpy as np, wobblejax as wj
     from wobblejax import _sweep
-    from wobblejax._config import enable_compilation_cache
+    from wobblejax._programs import enable_compilation_cache
     enable_compilation_cache()
     res = wj.sweep(wj.Body(), wj.Shoe.hard(), v0=np.linspace(0.25, 1.15, 7), k1=[5e3, 7e3], chunk_size=4)
     out = {name: getattr(res.metrics, name) for name in FIELDS}
     out["status"] = res.status
     out["devices"] = np.array([len(jax.devices()), len(jax.local_devices()), _sweep._mesh().devices.size])
-    # Kill-and-resume store, shared by the processes: written by process 0, read back by all.
+    # Kill-and-resume store on two devices.
     kw = dict(v0=np.linspace(0.25, 1.15, 7), k1=[5e3, 7e3], chunk_size=4, out=STORE)
     first = wj.sweep(wj.Body(), wj.Shoe.hard(), **kw)
     again = wj.sweep(wj.Body(), wj.Shoe.hard(), resume=True, **kw)
@@ -63,6 +61,7 @@ def _assert_equal_to_single_device(path):
         return got["devices"].tolist()
 
 
+@pytest.mark.slow  # a fresh process compiling the batch
 def test_two_host_devices_equal_one_device(tmp_path):
     out = tmp_path / "two_devices.npz"
     env = _env(XLA_FLAGS="--xla_force_host_platform_device_count=2")
@@ -71,30 +70,10 @@ def test_two_host_devices_equal_one_device(tmp_path):
     assert _assert_equal_to_single_device(out) == [2, 2, 2]
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+def test_a_sweep_under_jax_distributed_is_refused_with_the_way_that_works(monkeypatch):
+    """Several processes of one jax.distributed program: a sweep runs on Dask instead (one line)."""
+    import jax
 
-
-def test_two_processes_on_loopback_equal_one_device(tmp_path):
-    port = _free_port()
-    procs = []
-    for pid in range(2):
-        init = (
-            "jax.config.update('jax_cpu_collectives_implementation', 'gloo')\n"
-            f"jax.distributed.initialize(coordinator_address='127.0.0.1:{port}', num_processes=2, process_id={pid})\n"
-        )
-        code = _prelude(tmp_path / f"process{pid}.npz") + init + _WORK
-        procs.append(subprocess.Popen([sys.executable, "-c", code], env=_env(), stderr=subprocess.PIPE))
-    errors = []
-    for proc in procs:
-        try:
-            _, err = proc.communicate(timeout=300)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            _, err = proc.communicate()
-        errors.append(err.decode()[-3000:])
-    assert [p.returncode for p in procs] == [0, 0], "\n".join(errors)
-    for pid in range(2):  # every process gets the whole result, in member order
-        assert _assert_equal_to_single_device(tmp_path / f"process{pid}.npz") == [2, 1, 2]
+    monkeypatch.setattr(jax, "process_count", lambda: 2)
+    with pytest.raises(ValueError, match="Dask cluster.*not under jax.distributed"):
+        wj.sweep(wj.Body(), wj.Shoe.hard(), v0=[0.5, 0.6])

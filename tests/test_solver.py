@@ -17,7 +17,7 @@ from wobblejax._model import touchdown_state, vector_field
 from wobblejax._solver import Tsit5
 
 
-def _solve(solver, shoe, v0, saveat, adjoint=None):
+def solve(solver, shoe, v0, saveat, adjoint=None):
     return diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field), solver, 0.0, 0.25, None, touchdown_state(v0),
         args=(wj.Body(), shoe, jnp.asarray(2.0)), saveat=saveat,
@@ -29,7 +29,7 @@ def _solve(solver, shoe, v0, saveat, adjoint=None):
 @pytest.mark.parametrize("shoe", [wj.Shoe.hard(), wj.Shoe.soft()], ids=["hard", "soft"])
 def test_same_steps_and_solution_as_diffrax_tsit5(shoe):
     saveat = diffrax.SaveAt(t0=True, steps=True)
-    ours, theirs = _solve(Tsit5(), shoe, 0.8, saveat), _solve(diffrax.Tsit5(), shoe, 0.8, saveat)
+    ours, theirs = solve(Tsit5(), shoe, 0.8, saveat), solve(diffrax.Tsit5(), shoe, 0.8, saveat)
     assert int(ours.stats["num_accepted_steps"]) == int(theirs.stats["num_accepted_steps"])
     assert int(ours.stats["num_rejected_steps"]) == int(theirs.stats["num_rejected_steps"])
     used = np.isfinite(np.asarray(theirs.ts))
@@ -39,14 +39,14 @@ def test_same_steps_and_solution_as_diffrax_tsit5(shoe):
 @pytest.mark.parametrize("shoe", [wj.Shoe.hard(), wj.Shoe.soft()], ids=["hard", "soft"])
 def test_dense_output_matches_diffrax_tsit5(shoe):
     saveat = diffrax.SaveAt(ts=jnp.linspace(0.0, 0.25, 251))
-    ours, theirs = _solve(Tsit5(), shoe, 0.6, saveat), _solve(diffrax.Tsit5(), shoe, 0.6, saveat)
+    ours, theirs = solve(Tsit5(), shoe, 0.6, saveat), solve(diffrax.Tsit5(), shoe, 0.6, saveat)
     np.testing.assert_allclose(ours.ys, theirs.ys, rtol=1e-7, atol=1e-10)
 
 
 @pytest.mark.slow
 def test_gradient_matches_diffrax_tsit5():
     def final_x1(v0, solver):
-        return _solve(solver, wj.Shoe.hard(), v0, diffrax.SaveAt(t1=True)).ys[-1, 0]
+        return solve(solver, wj.Shoe.hard(), v0, diffrax.SaveAt(t1=True)).ys[-1, 0]
 
     ours = jax.grad(final_x1)(0.6, Tsit5())
     theirs = jax.grad(final_x1)(0.6, diffrax.Tsit5())

@@ -285,7 +285,7 @@ _CHILD = textwrap.dedent(
     import numpy as np
     import wobblejax as wj
     from wobblejax import _sweep
-    from wobblejax._config import enable_compilation_cache
+    from wobblejax._programs import enable_compilation_cache
     enable_compilation_cache()
     inner = _sweep._finish_chunk
     def slow(*a, **k):  # make each chunk slow enough to be killed half way

@@ -72,7 +72,7 @@ _RACER = textwrap.dedent(
     jax.config.update("jax_enable_x64", True)
     import numpy as np
     import wobblejax as wj
-    from wobblejax._config import enable_compilation_cache
+    from wobblejax._programs import enable_compilation_cache
     enable_compilation_cache()
     name, root, rounds = sys.argv[1], Path(sys.argv[2]), int(sys.argv[3])
     v0 = np.linspace(0.2, 1.2, 8) if name == "a" else np.linspace(0.3, 1.3, 8)

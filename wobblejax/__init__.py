@@ -32,7 +32,7 @@ if "equinox" not in _sys.modules:
 _EXPORTS = {
     **dict.fromkeys(("read_grf_c3d",), "_c3d"),
     **dict.fromkeys(("Comparison", "ModelScore", "compare"), "_compare"),
-    **dict.fromkeys(("enable_compilation_cache",), "_config"),
+    **dict.fromkeys(("enable_compilation_cache",), "_programs"),
     **dict.fromkeys(("contact_force",), "_contact"),
     **dict.fromkeys(("FitResult", "fit"), "_fit"),
     **dict.fromkeys(("ShoeFit", "fit_shoe"), "_fit_shoe"),
@@ -52,8 +52,8 @@ _EXPORTS = {
     **dict.fromkeys(("Stance", "Stances", "join_trials", "stances"), "_stances"),
     **dict.fromkeys(("StudyResult", "study"), "_study"),
     "lowpass": "_lowpass",
-    **dict.fromkeys(("BatchResult", "Metrics", "SweepResult"), "_results"),
-    **dict.fromkeys(("simulate_batch", "sweep"), "_sweep"),
+    "Metrics": "_results",
+    **dict.fromkeys(("BatchResult", "SweepResult", "simulate_batch", "sweep"), "_sweep"),
 }
 __all__ = sorted(_EXPORTS)
 

@@ -19,9 +19,9 @@ state one Tsit5 step from the step's start (as the metrics search):
   touchdown if there is none), unless F ends the window higher. Each is found by a few safeguarded
   Newton iterations on dF/dt = 0 from the loop's cubic estimate, and kept where dF/dt changes sign
   within 1e-8 of the step around it; the rest (~5% of wide random draws) are searched again by the
-  metrics' bisection (``_metrics._polish_maxima_in``), gathered so that only they pay for it.
+  metrics' bisection (``_metrics.polish_maxima_in``), gathered so that only they pay for it.
 - contact time: the first step where F returns to zero after the impact peak, refined by the
-  metrics' bisection (``_metrics._take_off_in``) on the members that took off only.
+  metrics' bisection (``_metrics.take_off_in``) on the members that took off only.
 - average and maximum loading rate: the 20-80% band needs the polished impact peak, known only
   after the loop, so the rise is recorded: one row (t, F, dF/dt, state) per loop iteration in a
   short record (``rows`` rows, written at the shared iteration index while any impact peak may still
@@ -47,14 +47,14 @@ from ._log import log_positive
 from ._metrics import (
     IMPACT_WINDOW,
     LOADING_BAND,
-    _band_edges,
-    _derivatives_at,
-    _flow_derivatives,
-    _polish,
-    _polish_maxima_in,
-    _refine_max,
-    _series,
-    _take_off_in,
+    band_edges,
+    derivatives_at,
+    flow_derivatives,
+    grf_series,
+    polish_feature,
+    polish_maxima_in,
+    refine_max,
+    take_off_in,
 )
 from ._names import MAX_RECORD_ROWS as MAX_RECORD_ROWS  # the record of the rise (sizes in _names)
 from ._names import RECORD_ROWS as RECORD_ROWS
@@ -229,7 +229,7 @@ def _run(ts, states, body, shoe, area, model: Model, grf=None):
 
 #: Safeguarded Newton iterations of a maximum's search on its step (each one Tsit5 step from the
 #: step's start, as the metrics' bisection takes); a search whose root is not then confirmed is
-#: redone by the metrics' own search (``_polish_maxima_in``: 24 halvings).
+#: redone by the metrics' own search (``polish_maxima_in``: 24 halvings).
 NEWTON_ITERATIONS = 4
 #: A root is confirmed when the function's sign changes between this fraction of the step before it
 #: and as much after it (the bisection's final bracket is 2^-24 = 6e-8 of the step).
@@ -270,7 +270,7 @@ def _maxima(t0, h, y0, t_est, body, shoe, area, model: Model):
 
     def evaluate(tau):
         def one(y, body, shoe):
-            return _series(_member_run(jnp.zeros(()), y, body, shoe, area, model), 3)(y)
+            return grf_series(_member_run(jnp.zeros(()), y, body, shoe, area, model), 3)(y)
 
         return jax.vmap(one)(_steps_to(t0, y0, t0 + tau, body, shoe, area, model), body, shoe)
 
@@ -307,16 +307,16 @@ def _max_loading_rate(record, impact_peak, impact_end, body, shoe, area, rows: i
     (``run_metrics``'s band edges, interior maximum and polish, at the recorded samples)."""
     ts, f, df, states = record[:, 0], record[:, 1], record[:, 2], record[:, 3:]
     run = _run(ts, states, body, shoe, area, model, grf=f)
-    curvature = _flow_derivatives(run)[2]
+    curvature = flow_derivatives(run)[2]
     idx = jnp.arange(ts.shape[0])
     valid = idx < rows  # row `rows` took the writes past the record's end
     ddf_at = lambda k: jax.vmap(curvature)(states[jnp.clip(k, 0, rows - 1)])  # noqa: E731
     # Intervals [i, i+1] of the rise up to the impact peak's step (a repeated sample never crosses).
     rise = (idx < rows - 1) & (ts < impact_end)
     lo, hi = LOADING_BAND
-    (t_lo, t_hi), _, (has_lo, has_hi), (i_lo, i_hi) = _band_edges(ts, f, df, ddf_at, impact_peak, rise)
+    (t_lo, t_hi), _, (has_lo, has_hi), (i_lo, i_hi) = band_edges(ts, f, df, ddf_at, impact_peak, rise)
     level = jnp.stack([lo * impact_peak, hi * impact_peak])
-    t_edge, _, rate_edge = jax.vmap(lambda *a: _polish(run, *a, order=0))(
+    t_edge, _, rate_edge = jax.vmap(lambda *a: polish_feature(run, *a, order=0))(
         jnp.stack([i_lo, i_hi]), jnp.stack([t_lo, t_hi]), level
     )
     (t_lo, t_hi), (rate_lo, rate_hi) = t_edge, jnp.where(jnp.stack([has_lo, has_hi]), rate_edge, -jnp.inf)
@@ -328,11 +328,11 @@ def _max_loading_rate(record, impact_peak, impact_end, body, shoe, area, rows: i
     after = jnp.where(jnp.any(later), jnp.argmax(later), j)
     three = jnp.stack([before, j, after])
     near = _run(ts[three], states[three], body, shoe, area, model, grf=f[three])
-    at = _derivatives_at(near)
-    t_in, rate_in, i, bracketed = _refine_max(near.ts, jnp.int32(1), lambda k: at(k)[1:])
+    at = derivatives_at(near)
+    t_in, rate_in, i, bracketed = refine_max(near.ts, jnp.int32(1), lambda k: at(k)[1:])
     inside = lambda t, rate: jnp.where((t >= t_lo) & (t <= t_hi), rate, -jnp.inf)  # noqa: E731
     rate_in = inside(t_in, rate_in)
-    t_polished, _, rate_polished = _polish(near, i, t_in, order=2, target=0.0)
+    t_polished, _, rate_polished = polish_feature(near, i, t_in, order=2, target=0.0)
     rate_polished = inside(t_polished, rate_polished)
     rate_in = jnp.where(bracketed, rate_polished, jnp.maximum(rate_in, rate_polished))
     rate_in = jnp.where(jnp.any(in_band), jnp.maximum(rate_in, df[j]), -jnp.inf)
@@ -357,7 +357,7 @@ def _features(c, body, shoe, area, status, rows, model: Model):
 
     def maximum(t0, h, y0, t_est, body, shoe):  # the metrics' bisection on one step
         run = _member_run(t0, y0, body, shoe, area, model)
-        found = _polish_maxima_in(run, t0[None], h[None], y0[None], t_est[None],
+        found = polish_maxima_in(run, t0[None], h[None], y0[None], t_est[None],
                                   jnp.zeros(1), jnp.ones(1, bool))  # fmt: skip
         return found[0][0], found[1][0]
 
@@ -368,7 +368,7 @@ def _features(c, body, shoe, area, status, rows, model: Model):
     )
     # The take-off: the metrics' bisection, on the members that took off only.
     off = c["off_at"]
-    search = lambda t0, h, y0, body, shoe: _take_off_in(_member_run(t0, y0, body, shoe, area, model), t0, h, y0)  # noqa: E731
+    search = lambda t0, h, y0, body, shoe: take_off_in(_member_run(t0, y0, body, shoe, area, model), t0, h, y0)  # noqa: E731
     contact_time = _redo(took_off, search, (off["t"], off["h"], off["y"], body, shoe), jnp.zeros(n), 4)
     # A maximum is the active peak only if F does not end the window higher (the metrics' argmax).
     has_act = found_act & (active_peak > c["f"]) & (active_peak > 0)

@@ -7,14 +7,14 @@ import sys
 import warnings
 from pathlib import Path
 
-_ENABLED: list[Path] = []  # the folder enable_compilation_cache chose last
+_ENABLED: list[Path] = []  # the folder enable_jax_cache chose last
 _UNUSABLE: list[str] = []  # why this process runs without a cache (the first reason), once one was refused
 
 
 def cache_dir() -> Path | None:
-    """The compilation cache folder: the one ``enable_compilation_cache`` turned on, else
+    """The compilation cache folder: the one ``enable_jax_cache`` turned on, else
     ``$WOBBLEJAX_CACHE_DIR``, else ``$HOME/.cache/wobblejax/jax``; None where the process has none
-    (``enable_compilation_cache`` could not make it, or ``HOME`` is set but empty or relative, where
+    (``enable_jax_cache`` could not make it, or ``HOME`` is set but empty or relative, where
     ``~`` would be the file system's root or the working folder). The stored programs of
     ``_programs`` live in its ``programs/`` subfolder; removing the folder clears both."""
     if _ENABLED:
@@ -30,7 +30,7 @@ def cache_dir() -> Path | None:
 
 
 def cache_enabled() -> bool:
-    """Whether ``enable_compilation_cache`` turned a cache on in this process."""
+    """Whether ``enable_jax_cache`` turned a cache on in this process."""
     return bool(_ENABLED)
 
 
@@ -42,8 +42,9 @@ def _unusable(why: str) -> None:
     _ENABLED.clear()
 
 
-def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | None:
-    """Turn on JAX's persistent compilation cache so repeated runs do not recompile.
+def enable_jax_cache(path: str | os.PathLike | None = None) -> Path | None:
+    """Turn on JAX's persistent compilation cache so repeated runs do not recompile (the public
+    ``wobblejax.enable_compilation_cache`` also installs the program store, ``_programs``).
 
     The directory is ``path``, else ``cache_dir()``. If jax is not imported yet this only sets its
     environment variables (read when it is), so the command line can turn the cache on before it

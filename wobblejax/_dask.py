@@ -17,6 +17,8 @@ import platform
 import sys
 from collections.abc import Callable, Iterator, Mapping
 
+from ._config import cache_dir, cache_enabled, enable_jax_cache
+
 #: XLA's CPU settings in every worker: its multi-threaded Eigen kernels off, so that one worker's
 #: programs run on one core (``intra_op_parallelism_threads`` is TensorFlow's, not an XLA flag: XLA
 #: reads only ``--xla_*`` options).
@@ -37,8 +39,6 @@ def cpu_key() -> str:
 def worker_env() -> dict[str, str]:
     """The environment a worker process starts with: one XLA CPU thread, one BLAS thread, float64,
     equinox's checks as NaN (as ``import wobblejax`` sets), the compilation cache of this CPU kind."""
-    from ._config import cache_dir
-
     env = {"XLA_FLAGS": WORKER_XLA_FLAGS, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
            "JAX_ENABLE_X64": "1", "EQX_ON_ERROR": "nan", "MPLBACKEND": "Agg"}  # fmt: skip
     where = cache_dir()
@@ -49,14 +49,14 @@ def worker_env() -> dict[str, str]:
 
 def configure_worker() -> None:
     """In a worker, before its first task imports jax: ``worker_env()`` for each variable the worker's
-    own environment leaves unset (a ``dask worker`` started by hand), and the compilation cache on."""
+    own environment leaves unset (a ``dask worker`` started by hand), and JAX's persistent compilation
+    cache on (of this CPU kind). Not the program store: the tasks run the numerics, which stay below
+    the store; a worker traces each program once and finds its compile in JAX's cache."""
     if "jax" not in sys.modules:
         for name, value in worker_env().items():
             os.environ.setdefault(name, value)
-    from ._config import cache_enabled, enable_compilation_cache
-
     if not cache_enabled() and os.environ.get("WOBBLEJAX_CACHE_DIR"):
-        enable_compilation_cache(os.environ["WOBBLEJAX_CACHE_DIR"])
+        enable_jax_cache(os.environ["WOBBLEJAX_CACHE_DIR"])
 
 
 def require() -> None:

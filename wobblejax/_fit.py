@@ -71,6 +71,8 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from ._program_hook import store_for
+
 Z95 = 1.959963984540054  # two-sided 95% normal quantile
 
 
@@ -847,14 +849,41 @@ def _prepare(init, data, transforms, fixed, starts, spread, seed, method, max_it
     return names, tfs, u0s, fixed, data, cfg
 
 
+def _start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg):
+    """``_run_start``, or for the shoe fit's residuals with a named method (``fit-shoe``) the same
+    loop through the installed program store (``_program_hook``): one stored program per residual
+    function, settings and data shapes. The body and stance fits' data hold static grids and longer
+    programs, and a user's function or optax object is not in the store's key: they run
+    ``_run_start`` itself."""
+    module, qualname = getattr(residuals, "__module__", ""), getattr(residuals, "__qualname__", "")
+    ours = f"{module}.{qualname}" == "wobblejax._fit_shoe.shoe_residuals" and isinstance(cfg.method, str)
+    store = store_for(data) if ours else None
+    if store is None:
+        return _run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg)
+    leaves, tree = jax.tree_util.tree_flatten(data)
+    # Array leaves are the program's inputs; any other leaf (e.g. a static save grid) is part of the
+    # program, closed over and in the key.
+    arrays = [isinstance(leaf, (jax.Array, np.ndarray, np.generic, float, int)) for leaf in leaves]
+    statics = [leaf for leaf, a in zip(leaves, arrays, strict=True) if not a]
+
+    def build():
+        def program(u0, fixed, array_leaves, tols, ref_u, ref_info):
+            it, st = iter(array_leaves), iter(statics)
+            data = jax.tree_util.tree_unflatten(tree, [next(it) if a else next(st) for a in arrays])
+            return tuple(_run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg))
+
+        return program
+
+    args = (u0, fixed, tuple(leaf for leaf, a in zip(leaves, arrays, strict=True) if a), tols, ref_u, ref_info)
+    return store("fit_start", build, args, residuals=f"{module}.{qualname}", cfg=cfg, data=str(tree),
+                 statics=repr(statics))  # fmt: skip
+
 def _run_starts(residuals, u0s, fixed, data, cfg, tols, n_obs, progress):
     """Run the starts one after another through the compiled loop; one row of outputs a start."""
     # Starts run one after another (the compiled loop does not depend on their number, and each
     # costs only its own iterations). A start that is still `abandon` times worse than the best so
     # far after `screen` steps is dropped, and one that comes within `merge` standard deviations
     # (Fisher metric) of the best optimum so far is stopped there: it is heading for the same minimum.
-    from ._programs import run_start  # _run_start as a stored program (traced once across processes)
-
     ftol, xtol, gtol, abandon, screen, merge, stol = tols
     fixed_values = _fixed_values(fixed, cfg)
     rows = []
@@ -867,7 +896,7 @@ def _run_starts(residuals, u0s, fixed, data, cfg, tols, n_obs, progress):
         radius = merge if math.isfinite(best_cost) else 0.0
         n = -1 if n_obs is None else n_obs  # -1: every residual is an observation
         tols = jnp.asarray([ftol, xtol, gtol, abandon * best_cost, screen, radius, n, stol], jnp.float64)
-        out = [np.asarray(x) for x in run_start(u0, fixed_values, data, tols, ref_u, ref_info, residuals, cfg)]
+        out = [np.asarray(x) for x in _start(u0, fixed_values, data, tols, ref_u, ref_info, residuals, cfg)]
         rows.append(out)
         if np.isfinite(out[3]) and int(out[6]) in _CONVERGED_CODES and float(out[3]) < best_cost:
             best_cost = float(out[3])
@@ -882,7 +911,7 @@ def _sides(held, u, u0, names) -> dict[str, str]:
     return {names[i]: "lower" if u[i] < u0[i] else "upper" for i in np.flatnonzero(held)}
 
 
-def _bound_words(t: Transform, side: str) -> str:
+def bound_words(t: Transform, side: str) -> str:
     """The bound itself, in words: 0, infinity, or the transform's lo/hi."""
     if side == "lower":
         return "0" if t.kind == "log" else f"{t.lo:g}"
@@ -923,7 +952,7 @@ def _summarise(rows, u0s, names, tfs, fixed, method, n_obs, rcond, wall_time_s, 
         warnings.append(f"Fisher information nearly singular (condition number {lam[-1] / max(lam[0], 1e-300):.3g})")
     at_bound_all = [_sides(held_all[k], u_all[k], np.asarray(u0s)[k], names) for k in range(len(u_all))]
     for n, side in at_bound_all[best].items():
-        warnings.append(f"{n} ran to its {side} bound ({_bound_words(tfs[names.index(n)], side)}): the data "
+        warnings.append(f"{n} ran to its {side} bound ({bound_words(tfs[names.index(n)], side)}): the data "
                         "cannot tell it from the bound")  # fmt: skip
     start_rows = []
     for k in range(len(u_all)):

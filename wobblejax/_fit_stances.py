@@ -44,7 +44,7 @@ from . import _fit
 from ._identify import check_structure
 from ._metrics import IMPACT_WINDOW
 from ._params import GRAVITY, Body, Shoe
-from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, _solve, simulate
+from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, simulate, solve
 from .models import DEFAULT, Model, get_model
 from .models.liu_nigg_2000 import LOWER_RATIO as _LOWER
 
@@ -104,7 +104,7 @@ def _stance_grf(params, v0k, dtk, ts, t1, model: Model = DEFAULT):
     shoe = model.make_shoe(params)
     area = jnp.asarray(params["area"], jnp.float64)
     tols = jnp.asarray(DEFAULT_RTOL, jnp.float64), jnp.asarray(DEFAULT_ATOL, jnp.float64)
-    run = _solve(body, shoe, _touchdown(params, v0k, model), area, jnp.asarray(t1, jnp.float64), *tols,
+    run = solve(body, shoe, _touchdown(params, v0k, model), area, jnp.asarray(t1, jnp.float64), *tols,
                  n_save=ts.shape[0], max_steps=DEFAULT_MAX_STEPS, adjoint=diffrax.ForwardMode(),
                  ts=jnp.maximum(ts + dtk, 0.0), model=model)  # fmt: skip
     return run.grf

@@ -174,9 +174,9 @@ def _verdict(fit, ens) -> list[str]:
 def bound_sentence(name: str, side: str, value: float, transform: str) -> str:
     """``"c ran to its lower bound (0; fitted 3.6e-17): ..."``: a parameter the fit held at a bound of its
     transform (``FitResult.at_bound``), in words, for the reports and the command line."""
-    from ._fit import _bound_words, parse_transform
+    from ._fit import bound_words, parse_transform
 
-    where = _bound_words(parse_transform(transform), side)
+    where = bound_words(parse_transform(transform), side)
     return (f"{name} ran to its {side} bound ({where}; fitted {value:.3g}): the data cannot tell it from the "
             "bound, so its value is only a side of the interval")  # fmt: skip
 

@@ -13,6 +13,7 @@ import jax.numpy as jnp
 
 from ._names import IMPACT_WINDOW as IMPACT_WINDOW  # s: the impact peak lies in the first 50 ms (section 1)
 from ._names import METRIC_KEYS as METRIC_KEYS  # JSON/CSV names of the metrics, in SI units
+from ._program_hook import store_for
 from ._results import Metrics as Metrics  # the class of what ``metrics`` returns
 from ._simulate import Run
 from ._solver import Tsit5
@@ -43,29 +44,29 @@ def _flow_series(n: int, model, y, body, shoe, area):
     return fn(y)
 
 
-def _series(run: Run, n: int):
+def grf_series(run: Run, n: int):
     """The function of one state (n,) returning (F, ..., d^(n-1)F/dt^(n-1)) for ``run``'s model."""
     return functools.partial(_flow_series, n, run.model, body=run.body, shoe=run.shoe, area=run.area)
 
 
-def _flow_derivatives(run: Run):
+def flow_derivatives(run: Run):
     """Functions of one state (n,): F and its 1st to 3rd time derivatives along the vector field
     (exact), one a function (for a call site that needs one order; several orders at one state:
-    ``_series``)."""
+    ``grf_series``)."""
     return tuple(functools.partial(_one_order, run, order) for order in range(4))
 
 
 def _one_order(run: Run, order: int, y):
-    return _series(run, order + 1)(y)[order]
+    return grf_series(run, order + 1)(y)[order]
 
 
-def _derivatives_at(run: Run):
+def derivatives_at(run: Run):
     """``at(k)``: (F, dF/dt, d2F/dt2, d3F/dt3) at the samples of the index array k.
 
     The metrics detect features from F and dF/dt at every sample, and need the higher derivatives
     only at the few samples that bracket them: computing those there alone is most of the cost saved.
     """
-    series = _series(run, 4)
+    series = grf_series(run, 4)
     n = run.states.shape[0]
 
     def at(k):
@@ -105,14 +106,14 @@ def _polyval(c, s):
     return sum(c[k] * s**k for k in range(6))
 
 
-def _refine_max(ts, j, at):
+def refine_max(ts, j, at):
     """Refine a sampled maximum near sample j to the maximum of the local quintic Hermite interpolant.
 
     ``at(k)`` gives (value, slope, curvature) at the samples k. Brackets [j, j+1] if the value is
     still rising at j, else [j-1, j]; a bracket without a sign change of the slope (a maximum at the
     edge of the data) returns the sample itself. Newton on the interpolant's slope (``_search``), its
     derivative that of the root (``_implicit``). Returns (time, value, i, bracketed): the bracket is [i, i+1], for
-    ``_polish`` to finish.
+    ``polish_feature`` to finish.
     """
     n = ts.shape[0]
     f_j, df_j, _ = at(j[None])
@@ -152,7 +153,7 @@ def _step(run: Run, t0, y0, t):
     return y1
 
 
-def _polish(run: Run, i, t_est, target, order: int):
+def polish_feature(run: Run, i, t_est, target, order: int):
     """Polish a feature found on the interpolant of samples [i, i+1] near t_est (s).
 
     Solves ``d^order F / dt^order = target`` (order 0: where F crosses a level; order 2, target 0:
@@ -166,7 +167,7 @@ def _polish(run: Run, i, t_est, target, order: int):
     """
     y = _state_at(run, i, t_est)
     n = 4 if order == 0 else order + 2  # how many derivatives of F (from the 0th) the series uses
-    derivatives = _series(run, n)(y)
+    derivatives = grf_series(run, n)(y)
 
     def taylor(k, tau, derivatives=derivatives):  # d^k F / dt^k at t_est + tau
         return sum(derivatives[k + m] * tau**m / math.factorial(m) for m in range(n - k))
@@ -187,7 +188,7 @@ BISECTIONS = 24
 
 
 def _polish_maxima(run: Run, *found):
-    """Maxima of F found by ``_refine_max`` (time, value, interval, bracketed), finished on the
+    """Maxima of F found by ``refine_max`` (time, value, interval, bracketed), finished on the
     solution in one vmapped call (one traced copy of the step: compile time); a maximum its interval
     did not bracket keeps the interpolant's (time, value). Returns [(time, value), ...].
 
@@ -202,22 +203,22 @@ def _polish_maxima(run: Run, *found):
 
 
 def _polish_found(model: Run, pairs):
-    """``_polish_maxima_in`` of [(run, (time, value, i, bracketed)), ...]: maxima found on the
+    """``polish_maxima_in`` of [(run, (time, value, i, bracketed)), ...]: maxima found on the
     samples of several runs of one model (the grid and the fine window), in one call."""
     t0 = jnp.stack([run.ts[found[2]] for run, found in pairs])
     h = jnp.stack([run.ts[found[2] + 1] - run.ts[found[2]] for run, found in pairs])
     y0 = jnp.stack([run.states[found[2]] for run, found in pairs])
     t, f, bracketed = (jnp.stack([found[k] for _, found in pairs]) for k in (0, 1, 3))
-    return _polish_maxima_in(model, t0, h, y0, t, f, bracketed)
+    return polish_maxima_in(model, t0, h, y0, t, f, bracketed)
 
 
-def _polish_maxima_in(run: Run, t0, h, y0, t, f, bracketed):
+def polish_maxima_in(run: Run, t0, h, y0, t, f, bracketed):
     """``_polish_maxima`` of maxima given by their intervals (stacked): start t0 (s), length h (s),
     state y0 (k, 8) at t0, and the interpolant's (time, value, bracketed); the intervals may come
     from different grids of one model (``run_metrics``: the 0.1 ms grid and the fine window, in one
     vmapped call: one traced copy of the search). Returns (times, values)."""
     still = jax.lax.stop_gradient(run)
-    rate_s = _flow_derivatives(still)[1]
+    rate_s = flow_derivatives(still)[1]
 
     def one(t0, h, y0):
         t0_s, y0_s = jax.lax.stop_gradient((t0, y0))
@@ -229,7 +230,7 @@ def _polish_maxima_in(run: Run, t0, h, y0, t, f, bracketed):
             return jnp.where(rising, mid, lo), jnp.where(rising, hi, mid)
 
         def newton(tau, run, t0x, y0x):  # a Newton step on dF/dt = 0 at the solution, and F there
-            force, rate, curvature = _series(run, 3)(_step(run, t0x, y0x, t0 + tau))
+            force, rate, curvature = grf_series(run, 3)(_step(run, t0x, y0x, t0 + tau))
             bend = jax.lax.stop_gradient(curvature)
             return -rate / jnp.where(bend < 0, bend, -1.0), force
 
@@ -272,7 +273,7 @@ def _crossing(ts, f, df, ddf_at, level, allowed):
     return ts[i] + s * h, jnp.where(found, _polyval(slope, s) / h, -jnp.inf), found, i
 
 
-def _band_edges(ts, f, df, ddf_at, impact_peak, allowed):
+def band_edges(ts, f, df, ddf_at, impact_peak, allowed):
     """``_crossing`` of the loading band's two levels (20% and 80% of ``impact_peak``), in one
     vmapped call (one traced copy: compile time); each output stacked (20%, 80%)."""
     levels = jnp.asarray(LOADING_BAND) * impact_peak
@@ -293,12 +294,12 @@ def _first(mask):
 
 def run_metrics(run: Run, polish: bool = False) -> Metrics:
     """Metrics of one run. The maxima are finished on the solution (``_polish_maxima``); ``polish``
-    (static) also finishes the loading band's edges and its interior maximum (``_polish``), for
+    (static) also finishes the loading band's edges and its interior maximum (``polish_feature``), for
     samples far apart (the batch path saves at the solver's steps); on a save grid (0.1 ms in
     ``simulate``) the interpolant is accurate there (and the fine window covers an early impact)."""
     ts = run.ts
-    f, df = run.grf, jax.vmap(_flow_derivatives(run)[1])(run.states)
-    at = _derivatives_at(run)
+    f, df = run.grf, jax.vmap(flow_derivatives(run)[1])(run.states)
+    at = derivatives_at(run)
     peak_at = lambda k: (f[jnp.clip(k, 0, f.shape[0] - 1)], df[jnp.clip(k, 0, f.shape[0] - 1)], at(k)[2])  # noqa: E731
     rate_at = lambda k: at(k)[1:]  # dF/dt, its slope and curvature  # noqa: E731
     ddf_at = lambda k: at(k)[2]  # noqa: E731
@@ -310,7 +311,7 @@ def run_metrics(run: Run, polish: bool = False) -> Metrics:
     rising_then_falling = jnp.concatenate([rising_then_falling, jnp.zeros(1, bool)])
     i_imp, has_imp = _first(rising_then_falling & (ts <= IMPACT_WINDOW))
     j_imp = jnp.where(f[i_imp + 1] > f[i_imp], i_imp + 1, i_imp)
-    impact = _refine_max(ts, j_imp, peak_at)
+    impact = refine_max(ts, j_imp, peak_at)
     has_imp = has_imp & (impact[0] <= IMPACT_WINDOW)  # the maximum itself, not its interval, in the window
 
     # First local minimum after the impact peak, then the largest GRF after it.
@@ -321,7 +322,7 @@ def run_metrics(run: Run, polish: bool = False) -> Metrics:
     j_act = jnp.argmax(jnp.where(idx > start, f, -jnp.inf))
     last = jnp.argmax(ts >= ts[-1])  # the end of the window (rows after it may repeat it)
     has_act = (j_act < last) & (start < ts.shape[0]) & (j_act > 0) & (f[j_act] > 0)  # a GRF of 0 has no peak
-    active = _refine_max(ts, j_act, peak_at)
+    active = refine_max(ts, j_act, peak_at)
     # Both maxima finished on the solution, on any save grid: with e < 1 (a cusp where v1 changes
     # sign) or a sharp maximum the 0.1 ms grid's interpolant was 2-2.5e-5 off (an impact peak at
     # 3 ms with e = 0.7; an active peak at 1 ms with b = 0.65). The fine window's impact with them,
@@ -336,12 +337,12 @@ def run_metrics(run: Run, polish: bool = False) -> Metrics:
     # step), and an interior maximum of dF/dt inside the band.
     lo, hi = LOADING_BAND
     rising = idx < jnp.where(f[i_imp + 1] > f[i_imp], i_imp + 1, i_imp)
-    edges = _band_edges(ts, f, df, ddf_at, impact_peak, rising)
+    edges = band_edges(ts, f, df, ddf_at, impact_peak, rising)
     (t_lo, t_hi), (rate_lo, rate_hi), (has_lo, has_hi), (i_lo, i_hi) = edges
     if polish:
         i, t_edge = jnp.stack([i_lo, i_hi]), jnp.stack([t_lo, t_hi])
         level = jnp.stack([lo * impact_peak, hi * impact_peak])
-        t_edge, _, rate_edge = jax.vmap(lambda *a: _polish(run, *a, order=0))(i, t_edge, level)
+        t_edge, _, rate_edge = jax.vmap(lambda *a: polish_feature(run, *a, order=0))(i, t_edge, level)
         (t_lo, t_hi), (rate_lo, rate_hi) = t_edge, jnp.where(jnp.stack([has_lo, has_hi]), rate_edge, -jnp.inf)
     in_band = (ts >= t_lo) & (ts <= t_hi)
     j_rate = jnp.argmax(jnp.where(in_band, df, -jnp.inf))
@@ -349,11 +350,11 @@ def run_metrics(run: Run, polish: bool = False) -> Metrics:
     # Polished also where the ends of the interval show no maximum of dF/dt: between samples ~1.5 ms
     # apart an interval can hold a minimum and a maximum of it. A polished value is dF/dt at a point
     # of the solution, so the largest candidate inside the band is kept.
-    t_in, rate_in, i, bracketed = _refine_max(ts, j_rate, rate_at)
+    t_in, rate_in, i, bracketed = refine_max(ts, j_rate, rate_at)
     inside = lambda t, rate: jnp.where((t >= t_lo) & (t <= t_hi), rate, -jnp.inf)  # noqa: E731
     rate_in = inside(t_in, rate_in)
     if polish:
-        t_polished, _, rate_polished = _polish(run, i, t_in, order=2, target=0.0)
+        t_polished, _, rate_polished = polish_feature(run, i, t_in, order=2, target=0.0)
         rate_polished = inside(t_polished, rate_polished)
         rate_in = jnp.where(bracketed, rate_polished, jnp.maximum(rate_in, rate_polished))
     if run.fine_ts is not None:  # the grid's candidates after the fine window, for _fine_window
@@ -371,7 +372,7 @@ def run_metrics(run: Run, polish: bool = False) -> Metrics:
     starts = [(ts, run.states, i_off)] + ([] if window is None else [(run.fine_ts, run.fine_states, window["i_off"])])
     t0, h = (jnp.stack(column) for column in zip(*(_interval(t, i) for t, _, i in starts), strict=True))
     y0 = jnp.stack([states[i] for _, states, i in starts])
-    offs = jax.vmap(lambda t0, h, y0: _take_off_in(run, t0, h, y0))(t0, h, y0)
+    offs = jax.vmap(lambda t0, h, y0: take_off_in(run, t0, h, y0))(t0, h, y0)
     contact_time = offs[0]
 
     if window is not None:
@@ -406,7 +407,7 @@ def _take_off(run: Run, f, allowed):
     3.6 ms step). The search runs on stopped gradients; the derivative is the root's (``_implicit``)."""
     i_off, took_off = _landing(f, allowed)
     t0, h = _interval(run.ts, i_off)
-    return _take_off_in(run, t0, h, run.states[i_off]), took_off
+    return take_off_in(run, t0, h, run.states[i_off]), took_off
 
 
 def _landing(f, allowed):
@@ -421,13 +422,13 @@ def _interval(ts, i):
     return ts[i], ts[jnp.minimum(i + 1, ts.shape[0] - 1)] - ts[i]
 
 
-def _take_off_in(run: Run, t0, h, y0):
+def take_off_in(run: Run, t0, h, y0):
     """The time (s) F returns to zero inside the interval [t0, t0 + h] that starts at state y0 (8,),
     in ``run``'s model (``_take_off``'s search; vmapped over intervals of several grids in
     ``run_metrics``)."""
     still = jax.lax.stop_gradient(run)
     t0_s, y0_s = jax.lax.stop_gradient((t0, y0))
-    force_s = _flow_derivatives(still)[0]
+    force_s = flow_derivatives(still)[0]
 
     def halve(_, bracket):
         lo, hi = bracket
@@ -462,7 +463,7 @@ def _fine_samples(run: Run) -> dict:
     ts, states = run.fine_ts, run.fine_states
     n = ts.shape[0]
     # Every derivative at every fine sample, once: one traced copy of each (compile time of gradients).
-    derivatives = jax.vmap(_series(run, 4))(states)
+    derivatives = jax.vmap(grf_series(run, 4))(states)
     f, df = derivatives[0], derivatives[1]
     at = lambda k: tuple(d[jnp.clip(k, 0, n - 1)] for d in derivatives)  # noqa: E731
     peak_at = lambda k: (f[jnp.clip(k, 0, n - 1)], df[jnp.clip(k, 0, n - 1)], at(k)[2])  # noqa: E731
@@ -471,7 +472,7 @@ def _fine_samples(run: Run) -> dict:
     j_imp = jnp.where(f[i_imp + 1] > f[i_imp], i_imp + 1, i_imp)
     i_off, lands = _landing(f, jnp.arange(n) > i_imp)
     return dict(run=eqx.tree_at(lambda r: (r.ts, r.states), run, (ts, states)), f=f, df=df, at=at, i_imp=i_imp,
-                found=found, j_imp=j_imp, impact=_refine_max(ts, j_imp, peak_at), i_off=i_off, lands=lands)  # fmt: skip
+                found=found, j_imp=j_imp, impact=refine_max(ts, j_imp, peak_at), i_off=i_off, lands=lands)  # fmt: skip
 
 
 def _fine_window(window: dict, t_fine, peak_fine, t_off, has_imp, took_off, impact_time, impact_peak, max_rate,
@@ -509,21 +510,21 @@ def _band_rate(run: Run, f, df, at, impact_peak, rising):
     """The largest dF/dt over the part of the 20-80% band of the rise that ``run``'s samples cover
     (to their end if the 80% level is not among them), whether the 20% and 80% levels were found.
 
-    The band's edges are polished on the solution (``_polish``): the 20% level can lie inside the
+    The band's edges are polished on the solution (``polish_feature``): the 20% level can lie inside the
     first sample interval after touchdown, where ``x^d`` (d < 1) leaves no interpolant accurate.
     """
     ts = run.ts
     lo, hi = LOADING_BAND
     ddf_at = lambda k: at(k)[2]  # noqa: E731
-    (t_lo, t_hi), _, (has_lo, has_hi), (i_lo, i_hi) = _band_edges(ts, f, df, ddf_at, impact_peak, rising)
+    (t_lo, t_hi), _, (has_lo, has_hi), (i_lo, i_hi) = band_edges(ts, f, df, ddf_at, impact_peak, rising)
     i, t_edge = jnp.stack([i_lo, i_hi]), jnp.stack([t_lo, t_hi])
     level = jnp.stack([lo * impact_peak, hi * impact_peak])
-    t_edge, _, rate_edge = jax.vmap(lambda *a: _polish(run, *a, order=0))(i, t_edge, level)
+    t_edge, _, rate_edge = jax.vmap(lambda *a: polish_feature(run, *a, order=0))(i, t_edge, level)
     (t_lo, t_hi), (rate_lo, rate_hi) = t_edge, jnp.where(jnp.stack([has_lo, has_hi]), rate_edge, -jnp.inf)
     t_hi = jnp.where(has_hi, t_hi, jnp.inf)
     in_band = (ts >= t_lo) & (ts <= t_hi)
     j_rate = jnp.argmax(jnp.where(in_band, df, -jnp.inf))
-    t_in, rate_in, *_ = _refine_max(ts, j_rate, lambda k: at(k)[1:])
+    t_in, rate_in, *_ = refine_max(ts, j_rate, lambda k: at(k)[1:])
     rate_in = jnp.where((t_in >= t_lo) & (t_in <= t_hi), rate_in, -jnp.inf)
     rate_in = jnp.where(jnp.any(in_band), jnp.maximum(rate_in, df[j_rate]), -jnp.inf)
     rate = jnp.maximum(jnp.maximum(rate_lo, rate_hi), rate_in)
@@ -548,11 +549,10 @@ def metrics(run: Run) -> Metrics:
     the save step. (Batches saved at the solver's steps, far apart, also polish the loading band on
     the solution: ``simulate_batch``.) A feature that does not exist is NaN, with its flag False.
     """
-    leaves, treedef = jax.tree_util.tree_flatten(run)
-    traced = any(isinstance(leaf, jax.core.Tracer) for leaf in leaves)  # inside the caller's jit/grad/vmap
-    if traced or not type(run.model).__module__.startswith("wobblejax."):  # a model from outside: not stored
+    store = store_for(run, run.model)  # a program store, installed from above (``_program_hook``)
+    if store is None:
         return _metrics_jit(run)
-    from . import _programs  # a concrete Run: the stored program, traced once across processes
+    leaves, treedef = jax.tree_util.tree_flatten(run)
 
     def build():
         def program(*leaves):
@@ -561,5 +561,5 @@ def metrics(run: Run) -> Metrics:
 
         return program
 
-    out = _programs.run("metrics", build, leaves, tree=str(treedef))
+    out = store("metrics", build, leaves, tree=str(treedef))
     return Metrics(**{name: jnp.asarray(value) for name, value in out.items()})

@@ -256,3 +256,24 @@ def unchecked(values) -> tuple[Body, Shoe]:
     body = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(Body()), [values[n] for n in Body.FIELDS])
     shoe = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(Shoe.hard()), [values[n] for n in Shoe.FIELDS])
     return body, shoe
+
+
+def member_model(body, shoe: Shoe, v0, point: dict, model):
+    """Body, Shoe, v0 (m/s) of one grid point of a sweep of ``model`` (validated: for plotting)."""
+    values = model.columns(body, shoe, v0=v0)
+    apply_grid(values, {k: np.asarray(v) for k, v in point.items()})
+    return model.make_body(values), Shoe(**{n: values[n] for n in Shoe.FIELDS}), values["v0"]
+
+
+def apply_grid(values: dict, grid_values: dict) -> None:
+    """Set a sweep grid's values into the member columns ({name: array}); mass ratios at constant segment totals (section 2)."""
+    for name, val in grid_values.items():
+        if name not in RATIOS:
+            values[name] = val
+    for ratio, (top, bottom) in RATIOS.items():
+        if ratio in grid_values:
+            r = np.asarray(grid_values[ratio], dtype=float)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                masses = split_mass(values[top] + values[bottom], r)
+            for name, mass in zip((top, bottom), masses, strict=True):
+                values[name] = np.where(r > 0, mass, np.nan)  # r <= 0: an invalid member

@@ -28,6 +28,7 @@ import logging
 import os
 import pickle
 import platform
+import re
 import sys
 import time
 import warnings
@@ -35,10 +36,12 @@ import zlib
 from collections.abc import Callable
 from pathlib import Path
 
-import jax
-import numpy as np
-
 from ._atomic import atomic_path
+from ._config import cache_dir, enable_jax_cache
+from ._program_hook import install
+
+# jax and numpy are imported by the functions that use them: the command line installs the store
+# before it knows whether a command will need jax (``--help`` and input errors import none).
 
 log = logging.getLogger(__name__)
 
@@ -56,18 +59,28 @@ _SOURCE_HASH: list[str] = []
 _FORMAT = "wobblejax-executable-2"  # the layout of an entry (a new layout is a new key)
 
 
+def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | None:
+    """Keep what is compiled across processes: JAX's persistent compilation cache in ``path`` (default
+    ``$WOBBLEJAX_CACHE_DIR``, else ``~/.cache/wobblejax/jax``) and, in its ``programs/`` folder, whole
+    programs (``simulate``'s solve, ``metrics``, ``sensitivity``, the sweep's chunks, the shoe fit's
+    loop), so that a later process neither traces nor compiles them. The command line turns both on;
+    from the API they are off until this is called. Returns the folder, or None where it cannot be
+    used (one warning; everything still runs, compiled in this process).
+    ``WOBBLEJAX_PROGRAM_CACHE=0`` keeps JAX's cache and leaves the programs out."""
+    where = enable_jax_cache(path)
+    if enabled():
+        install(run)
+    return where
+
+
 def enabled() -> bool:
     """Programs are stored unless ``WOBBLEJAX_PROGRAM_CACHE=0`` or the process has no cache folder."""
-    from ._config import cache_dir
-
     return os.environ.get("WOBBLEJAX_PROGRAM_CACHE", "1") not in ("0", "false", "no", "") and cache_dir() is not None
 
 
 def folder() -> Path | None:
     """Where the programs are kept: ``programs/`` in the compilation cache folder of ``_config``
     (None where the process has no cache folder: nothing is stored)."""
-    from ._config import cache_dir
-
     where = cache_dir()
     return None if where is None else where / "programs"
 
@@ -89,6 +102,8 @@ def source_hash() -> str:
     """sha256 of the package's source files and of the versions and flags that change a trace."""
     if not _SOURCE_HASH:
         from importlib.metadata import PackageNotFoundError, version
+
+        import jax
 
         digest = hashlib.sha256()
         root = Path(__file__).parent
@@ -115,14 +130,19 @@ def _machine() -> str:
     return f"{platform.machine()};" + ";".join(sorted(set(wanted)))
 
 
-def _spec(a) -> jax.ShapeDtypeStruct:
+def _spec(a):
     """Shape, dtype and (for an array spread over several devices) sharding of an input."""
+    import jax
+    import numpy as np
+
     sharding = getattr(a, "sharding", None)
     spread = sharding is not None and len(sharding.device_set) > 1
     return jax.ShapeDtypeStruct(np.shape(a), a.dtype, sharding=sharding if spread else None)
 
 
 def _key(name: str, static: dict, args) -> str:
+    import jax
+
     devices = jax.devices()
     leaves, tree = jax.tree_util.tree_flatten(jax.tree_util.tree_map(_spec, args))
     spec = {
@@ -142,6 +162,7 @@ def _key(name: str, static: dict, args) -> str:
 def _load(path: Path):
     """The stored program at ``path`` as a callable ``Compiled``, or None if there is none; raises if
     it is damaged."""
+    import jax
     from jax.experimental.serialize_executable import deserialize_and_load
 
     try:
@@ -151,12 +172,21 @@ def _load(path: Path):
     form, blob, in_tree, out_tree, device_ids, lapack = pickle.loads(zlib.decompress(data))
     if form != _FORMAT:
         raise ValueError(f"not a stored program ({form!r})")
-    if lapack:  # its LAPACK calls (e.g. a fit's linear solves) need jaxlib's LAPACK table, which
-        from jax._src.lax.linalg import initialize_lapack  # lowering fills in, and a load does not
-
-        initialize_lapack()
+    if lapack:
+        _register_lapack()
     by_id = {d.id: d for d in jax.devices()}
     return deserialize_and_load(blob, in_tree, out_tree, execution_devices=[by_id[i] for i in device_ids])
+
+
+def _register_lapack() -> None:
+    """A loaded program's LAPACK calls (a fit's linear solves) need jaxlib's table of LAPACK
+    kernels, which JAX fills in when it first lowers a linear-algebra operation, and a load does not:
+    lower one (a 2x2 solve; nothing is compiled or run)."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    jax.jit(jnp.linalg.solve).lower(np.eye(2), np.ones(2))
 
 
 class _Unstorable(Exception):
@@ -164,19 +194,33 @@ class _Unstorable(Exception):
     another process."""
 
 
-def _serialized(name: str, compiled) -> bytes:
+def _serialized(name: str, compiled, device_ids: list[int]) -> bytes:
     from jax.experimental.serialize_executable import serialize
 
-    unloaded = getattr(compiled._executable, "_unloaded_executable", None)
-    if unloaded is None or unloaded.host_callbacks or unloaded.ordered_effects or unloaded.unordered_effects:
-        raise _Unstorable(f"program {name} has host callbacks or effects")
+    text = compiled.as_text()
+    if re.search(r'custom_call_target="[^"]*callback', text):  # jax's Python callbacks (equinox's checks)
+        raise _Unstorable(f"program {name} has host callbacks")
     try:
         blob, in_tree, out_tree = serialize(compiled)
-        device_ids = [int(d.id) for d in compiled._executable.xla_executable.local_devices()]
-        lapack = 'custom_call_target="lapack_' in compiled.as_text()
+        lapack = 'custom_call_target="lapack_' in text
         return zlib.compress(pickle.dumps((_FORMAT, blob, in_tree, out_tree, device_ids, lapack)), 1)
-    except Exception as err:  # e.g. a callback that cannot be pickled
+    except Exception as err:  # e.g. a program JAX cannot serialise
         raise _Unstorable(f"program {name}: {type(err).__name__}: {err}") from None
+
+
+def _device_ids(args) -> list[int]:
+    """The devices a program of ``args`` runs on, in the order its executable holds them: the mesh of
+    an input spread over several devices, else the one device that its inputs are on."""
+    import jax
+
+    for leaf in jax.tree_util.tree_leaves(args):
+        sharding = getattr(leaf, "sharding", None)
+        if isinstance(sharding, jax.sharding.NamedSharding) and len(sharding.device_set) > 1:
+            return [int(d.id) for d in sharding.mesh.devices.flat]
+    for leaf in jax.tree_util.tree_leaves(args):
+        if isinstance(leaf, jax.Array):
+            return [int(next(iter(leaf.sharding.device_set)).id)]
+    return [int((jax.config.jax_default_device or jax.devices()[0]).id)]
 
 
 def _store(path: Path, data: bytes) -> None:
@@ -196,13 +240,13 @@ def run(name: str, build: Callable[[], Callable], args, *, wait: bool = True, **
     ``static`` are the values ``build`` closes over (they are part of the key). Returns the outputs
     as numpy arrays, in the function's structure; ``wait=False``: as the jax arrays of a call that
     may still be running (JAX's asynchronous dispatch; the caller reads them when it needs them).
-    Without a store (``WOBBLEJAX_PROGRAM_CACHE=0``) it is a plain ``jit`` of ``build()``; under
-    ``jax.distributed`` too, returning its global jax arrays.
+    Without a store (``WOBBLEJAX_PROGRAM_CACHE=0``) it is a plain ``jit`` of ``build()``.
     """
+    import jax
+    import numpy as np
+
     done = (lambda out: jax.tree_util.tree_map(np.asarray, out)) if wait else (lambda out: out)
     args = jax.tree_util.tree_map(lambda a: a if isinstance(a, jax.Array) else np.asarray(a), tuple(args))
-    if jax.process_count() > 1:  # global arrays, over other processes' devices too: the caller gathers
-        return jax.jit(build())(*args)
     if not enabled():
         return done(jax.jit(build())(*args))
     key = f"{name}-{_key(name, static, args)}"
@@ -234,7 +278,7 @@ def run(name: str, build: Callable[[], Callable], args, *, wait: bool = True, **
         call = _compile(build(), f"wobblejax_{key.replace('-', '_')}", args)
         times["compile"] = time.perf_counter() - clock
         try:
-            data = _serialized(name, call)
+            data = _serialized(name, call, _device_ids(args))
         except _Unstorable:
             # Equinox's runtime checks are host callbacks unless EQX_ON_ERROR=nan, which
             # `import wobblejax` sets only if equinox is not imported yet: run it, do not store it.
@@ -258,6 +302,8 @@ def _compile(program: Callable, label: str, args):
 
     def named(*a):
         return program(*a)
+
+    import jax
 
     named.__name__ = named.__qualname__ = label
     threshold = jax.config.jax_persistent_cache_min_compile_time_secs
@@ -291,198 +337,3 @@ def _damaged(name: str, path: Path, err: Exception) -> None:
                   "compiling it again", stacklevel=4)  # fmt: skip
     with contextlib.suppress(OSError):
         path.unlink()
-
-
-# ------------------------------------------------------------------ the commands' programs
-
-
-def simulate_with_metrics(body, shoe, *, v0: float, t1: float, area: float = 2.0) -> dict:
-    """``simulate`` (defaults of the command line) and ``metrics`` of one run, as ONE stored program.
-
-    Returns numpy arrays: ``ts``, ``states``, ``grf``, ``status``, ``num_steps``, ``fine_ts``,
-    ``fine_states`` and ``metrics`` ({Metrics field: value}). On a failed solve (status != 0) it
-    raises the error ``simulate`` raises (by running it), so the messages stay those of the API.
-    """
-    from ._names import BODY_FIELDS, DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, DEFAULT_SAVE_DT, SHOE_FIELDS
-
-    settings = dict(t1=float(t1), save_dt=DEFAULT_SAVE_DT, max_steps=DEFAULT_MAX_STEPS)
-
-    def build():
-        import dataclasses
-
-        from ._metrics import run_metrics
-        from ._params import Body, Shoe
-        from ._simulate import simulate
-
-        def program(body_values, shoe_values, v0, area, rtol, atol):
-            body = Body(**dict(zip(BODY_FIELDS, body_values, strict=True)))
-            shoe = Shoe(**dict(zip(SHOE_FIELDS, shoe_values, strict=True)))
-            run = simulate(body, shoe, v0=v0, area=area, rtol=rtol, atol=atol, throw=False, **settings)
-            found = run_metrics(run)
-            return dict(
-                ts=run.ts, states=run.states, grf=run.grf, status=run.status, num_steps=run.num_steps,
-                fine_ts=run.fine_ts, fine_states=run.fine_states,
-                metrics={f.name: getattr(found, f.name) for f in dataclasses.fields(found)},
-            )  # fmt: skip
-
-        return program
-
-    body_values = np.array([float(getattr(body, n)) for n in BODY_FIELDS])
-    shoe_values = np.array([float(getattr(shoe, n)) for n in SHOE_FIELDS])
-    args = (body_values, shoe_values, float(v0), float(area), DEFAULT_RTOL, DEFAULT_ATOL)
-    out = run("simulate", build, args, **settings)
-    if int(out["status"]) != 0:  # the API's own error (and message), from the API's own solve
-        from ._simulate import simulate
-
-        simulate(body, shoe, v0=v0, area=area, **settings)
-        raise RuntimeError(f"the solve failed with status {int(out['status'])}")  # not reached
-    return out
-
-
-def metrics_dict(found: dict) -> dict:
-    """``Metrics.to_dict()`` of a program's {field: value}: plain numbers keyed by their SI names."""
-    from ._names import METRIC_KEYS
-
-    out = {key: float(found[name]) for name, key in METRIC_KEYS.items()}
-    out.update({flag: bool(found[flag]) for flag in ("has_impact_peak", "has_active_peak", "took_off")})
-    return out
-
-
-def as_run(out: dict, body, shoe, area: float = 2.0):
-    """A :class:`wobblejax.Run` of ``simulate_with_metrics``'s outputs (imports the solver's module)."""
-    import jax.numpy as jnp
-
-    from ._simulate import Run
-
-    fields = ("ts", "states", "grf", "status", "num_steps", "fine_ts", "fine_states")
-    return Run(body=body, shoe=shoe, area=jnp.asarray(area), **{n: jnp.asarray(out[n]) for n in fields})
-
-
-def jacobian_forward(body, shoe, v0, area, rtol, atol, names, t1, save_dt, max_steps):
-    """``_sensitivity._jacobian_forward`` of concrete scalar inputs as a stored program: the same
-    ``(values, d_body, d_shoe, d_v0, status)``, with ``d_body``, ``d_shoe`` a Body and a Shoe."""
-    from ._names import BODY_FIELDS, SHOE_FIELDS
-    from ._params import Body, Shoe, unchecked
-
-    settings = dict(names=tuple(names), t1=float(t1), save_dt=float(save_dt), max_steps=int(max_steps))
-
-    def build():
-        from ._sensitivity import _jacobian_forward
-
-        def program(body_values, shoe_values, v0, area, rtol, atol):
-            body = Body(**dict(zip(BODY_FIELDS, body_values, strict=True)))
-            shoe = Shoe(**dict(zip(SHOE_FIELDS, shoe_values, strict=True)))
-            values, d_body, d_shoe, d_v0, status = _jacobian_forward(body, shoe, v0, area, rtol, atol, *settings.values())
-            d_body = {n: getattr(d_body, n) for n in BODY_FIELDS}
-            return values, d_body, {n: getattr(d_shoe, n) for n in SHOE_FIELDS}, d_v0, status
-
-        return program
-
-    body_values = np.array([float(getattr(body, n)) for n in BODY_FIELDS])
-    shoe_values = np.array([float(getattr(shoe, n)) for n in SHOE_FIELDS])
-    args = (body_values, shoe_values) + tuple(np.asarray(x, np.float64) for x in (v0, area, rtol, atol))
-    values, d_body, d_shoe, d_v0, status = run("jacobian_forward", build, args, **settings)
-    return values, *unchecked({**d_body, **d_shoe}), d_v0, status  # derivatives: no range check
-
-
-def batch(mesh, t1: float, rows: int, members: dict, area, rtol, atol, max_steps, model=None):
-    """``_batch.compiled(mesh, t1, rows, model)(members, area, rtol, atol, max_steps)`` as a stored
-    program (``members`` sharded over the mesh's devices, as ``_sweep._launch_chunk`` places them);
-    returns its jax arrays without waiting for them (the sweep starts the next chunk meanwhile). A
-    model from outside the package runs the compiled function itself (not stored)."""
-    from .models import DEFAULT
-
-    model = DEFAULT if model is None else model
-    if not _packaged(model):
-        from ._batch import compiled
-
-        return compiled(mesh, t1, rows, model)(members, area, rtol, atol, max_steps)
-
-    def build():  # only where the program is not stored: a warm sweep imports neither _batch nor diffrax
-        from ._batch import compiled
-
-        return compiled(mesh, t1, rows, model)
-
-    devices = [int(d.id) for d in mesh.devices.flat]
-    key = {} if model == DEFAULT else {"model": repr(model)}  # the default's key as before
-    return run("batch", build, (members, area, rtol, atol, max_steps), wait=False, t1=float(t1), rows=int(rows),
-               mesh=(mesh.axis_names, mesh.devices.shape, devices), **key)  # fmt: skip
-
-
-def run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg):
-    """``_fit._run_start`` (one start of a fit: the whole optimisation loop) as a stored program,
-    one per residual function, settings and data shapes, called once per start.
-
-    Only for the shoe fit's residuals (their source is in the key) and the named methods; another
-    (a user's function, an optax object, the body and stance fits) runs ``_run_start`` itself.
-    """
-    from ._fit import _run_start
-
-    module, qualname = getattr(residuals, "__module__", ""), getattr(residuals, "__qualname__", "")
-    # The shoe fit only (fit-shoe): the body and stance fits' data hold static grids and longer
-    # programs, and run ``_run_start`` itself.
-    ours = f"{module}.{qualname}" == "wobblejax._fit_shoe.shoe_residuals" and isinstance(cfg.method, str)
-    if not ours or any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(data)):
-        return _run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg)
-    leaves, tree = jax.tree_util.tree_flatten(data)
-    # Array leaves are the program's inputs; any other leaf (e.g. a static save grid) is part of the
-    # program, closed over and in the key.
-    arrays = [isinstance(leaf, (jax.Array, np.ndarray, np.generic, float, int)) for leaf in leaves]
-    statics = [leaf for leaf, a in zip(leaves, arrays, strict=True) if not a]
-
-    def build():
-        def program(u0, fixed, array_leaves, tols, ref_u, ref_info):
-            it, st = iter(array_leaves), iter(statics)
-            data = jax.tree_util.tree_unflatten(tree, [next(it) if a else next(st) for a in arrays])
-            return tuple(_run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg))
-
-        return program
-
-    args = (u0, fixed, tuple(leaf for leaf, a in zip(leaves, arrays, strict=True) if a), tols, ref_u, ref_info)
-    return run("fit_start", build, args, residuals=f"{module}.{qualname}", cfg=cfg, data=str(tree),
-               statics=repr(statics))
-
-
-def solve(body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int, adjoint, n_fine: int = 0, model=None):
-    """``_simulate._solve`` of concrete inputs with the default adjoint as a stored program (the
-    same Run); under the caller's jit/grad/vmap, with another adjoint, or for a model from outside the
-    package (its source is not in the key), ``_solve`` itself."""
-    import diffrax
-    import jax.numpy as jnp
-
-    from ._names import SHOE_FIELDS
-    from ._params import Shoe
-    from ._simulate import Run, _solve
-    from .models import DEFAULT
-
-    model = DEFAULT if model is None else model
-    inputs = (body, shoe, y0, area, t1, rtol, atol)
-    traced = any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(inputs))
-    ours = _packaged(model)
-    if traced or not ours or type(adjoint) is not diffrax.RecursiveCheckpointAdjoint or adjoint.checkpoints is not None:
-        return _solve(*inputs, n_save=n_save, max_steps=max_steps, adjoint=adjoint, n_fine=n_fine, model=model)
-    settings = dict(n_save=int(n_save), max_steps=int(max_steps), n_fine=int(n_fine))
-    fields = ("ts", "states", "grf", "status", "num_steps", "fine_ts", "fine_states")
-    key = {} if model == DEFAULT else {"model": repr(model)}  # the default's key as before
-    body_fields = model.body_fields
-
-    def build():
-        def program(body_values, shoe_values, y0, area, t1, rtol, atol):
-            body = model.make_body(dict(zip(body_fields, body_values, strict=True)))
-            shoe = Shoe(**dict(zip(SHOE_FIELDS, shoe_values, strict=True)))
-            run = _solve(body, shoe, y0, area, t1, rtol, atol, adjoint=adjoint, model=model, **settings)
-            return {n: getattr(run, n) for n in fields}
-
-        return program
-
-    body_values = np.stack([np.asarray(getattr(body, n)) for n in body_fields])
-    shoe_values = np.stack([np.asarray(getattr(shoe, n)) for n in SHOE_FIELDS])
-    out = run("solve", build, (body_values, shoe_values, y0, area, t1, rtol, atol), **settings, **key)
-    arrays = {n: None if out[n] is None else jnp.asarray(out[n]) for n in fields}
-    return Run(body=body, shoe=shoe, area=jnp.asarray(area), model=model, **arrays)
-
-
-def _packaged(model) -> bool:
-    """Whether ``model`` is defined inside the package, whose source hash is in every key (a model
-    from elsewhere could change without changing its key: it is not stored)."""
-    return type(model).__module__.startswith("wobblejax.")

@@ -77,11 +77,9 @@ def waiting(desc: str, enabled: bool = True, delay: float | None = None, every: 
 
 
 def chunk_bar(total: int, enabled, desc: str):
-    """A tqdm bar over a batch's chunks, on process 0 only; None where ``enabled`` is False, for one
-    chunk, and by default (``enabled=None``) for fewer than 4."""
-    import jax
-
-    if enabled is False or total <= 1 or jax.process_index() != 0:
+    """A tqdm bar over a batch's chunks; None where ``enabled`` is False, for one chunk, and by
+    default (``enabled=None``) for fewer than 4."""
+    if enabled is False or total <= 1:
         return None
     if enabled is None and total < 4:
         return None

@@ -2,18 +2,12 @@
 
 from __future__ import annotations
 
-import datetime
-import os
-import platform
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 
-import jax
 import numpy as np
 
-from ._atomic import check_report_folder, report_folder
 from ._metrics import Metrics, metrics
 from ._names import RATIOS  # the mass-ratio sweeps hold each pair's sum constant (section 2)
 from ._params import GRAVITY, Body, Shoe
@@ -288,7 +282,7 @@ def claims_console(claims: list[Claim]) -> str:
                      for row in rows)  # fmt: skip
 
 
-def _family_table(fam: Family) -> str:
+def family_table(fam: Family) -> str:
     rows = []
     for k, m in enumerate(fam.metrics):
         rows.append([fam.value_label(k), f"{float(m.impact_peak):.1f}", f"{1e3 * float(m.impact_time):.2f}",
@@ -303,7 +297,7 @@ def _compare(model: float, paper: float, more: str, less: str) -> str:
     return f"much {word}" if max(model, paper) > 1.5 * min(model, paper) else word
 
 
-def _discussion(r: Results) -> str:
+def results_discussion(r: Results) -> str:
     """The report's reading of the comparison, from the numbers of ``r`` and its claims."""
     mh, ml = metrics(r.hard), metrics(r.long_hard)
     grf = np.asarray(r.long_hard.grf)
@@ -351,64 +345,3 @@ def discussion_text(claims: list[Claim], impact_peak: float, impact_time: float,
                     "so the model has no contact time to set beside the paper's estimated 380 ms.")
     text.append("- No parameter was tuned: every number here is the model as printed.")
     return "\n".join(text)
-
-
-def write_report(r: Results, out: str | os.PathLike = "wobblejax-report") -> Path:
-    """Write report.md and one PNG per panel into ``out``, atomically (a failed run leaves no half report)."""
-    with report_folder(out, is_report_file) as tmp:
-        from ._plot.paper import save_figures
-
-        files = save_figures(r, tmp)
-        parts = [
-            "# Liu & Nigg (2000) reproduced with wobblejax",
-            "",
-            f"Generated {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC by `wobblejax reproduce` "
-            f"(wobblejax {_version()}, jax {jax.__version__}, {platform.machine()} {platform.system()}, "
-            f"{os.cpu_count()} CPUs) in {r.elapsed_s:.1f} s. Body: Table 1; shoes: Table 2; A_c = 2; "
-            f"touchdown at v0 = {V0} m/s with all masses at x = 0; {1e3 * T1:.0f} ms simulated.",
-            "",
-            "## Published numbers beside the model's",
-            "",
-            claims_table(r.claims),
-            "",
-            "## What the differences could mean",
-            "",
-            _discussion(r),
-            "",
-            "## Fig. 2",
-            "",
-            f"![Fig. 2a]({files['fig2a']})",
-            "",
-            f"![Fig. 2b]({files['fig2b']})",
-            "",
-        ]
-        for key, fam in r.families.items():
-            held = f" ({fam.held})" if fam.held else ""
-            parts += [f"## Fig. {key[3:]}: {fam.label}{held}", "", f"![{key}]({files[key]})", "", _family_table(fam),
-                      ""]  # fmt: skip
-        (tmp / "report.md").write_text("\n".join(parts))
-    return Path(out)
-
-
-def check_output_dir(out: str | os.PathLike) -> None:
-    """Fail before any work if ``out`` cannot become a report folder (``check_report_folder``)."""
-    check_report_folder(out, is_report_file)
-
-
-def is_report_file(name: str) -> bool:
-    """A file of the paper's report: report.md and its figures (fig*.png)."""
-    return name == "report.md" or (name.startswith("fig") and name.endswith(".png"))
-
-
-def _version() -> str:
-    from . import __version__
-
-    return __version__
-
-
-def reproduce(out: str | os.PathLike = "wobblejax-report", progress: Callable[[str], None] = lambda s: None) -> Results:
-    """Rerun the paper (sections 2, 3) and write the report into ``out``; returns the results."""
-    check_output_dir(out)
-    results = run_experiments(progress)
-    write_report(results, out)
-    return results

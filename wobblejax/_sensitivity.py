@@ -34,6 +34,7 @@ from ._names import METRIC_UNITS, PARAMETERS
 from ._names import PARAMETER_UNITS as PARAMETER_UNITS
 from ._names import SENSITIVITY_METRICS as DEFAULT_METRICS
 from ._params import Body, Shoe, to_columns, unchecked
+from ._program_hook import store_for
 from ._simulate import (
     DEFAULT_ATOL,
     DEFAULT_MAX_STEPS,
@@ -121,6 +122,29 @@ def _gradient_reverse(body, shoe, v0, area, rtol, atol, name, t1, save_dt, max_s
     (d_body, d_shoe, d_v0), (value, status) = jax.grad(f, argnums=(0, 1, 2), has_aux=True)(body, shoe, v0)
     return (value, d_body, d_shoe, d_v0), status
 
+
+def _stored_jacobian_forward(store, inputs, names, t1, save_dt, max_steps):
+    """``_jacobian_forward`` of concrete scalar inputs through the installed program store, as a
+    program of flat arrays; the same ``(values, d_body, d_shoe, d_v0, status)``."""
+    body, shoe, *scalars = inputs  # v0, area, rtol, atol
+    settings = dict(names=tuple(names), t1=float(t1), save_dt=float(save_dt), max_steps=int(max_steps))
+
+    def build():
+        def program(body_values, shoe_values, v0, area, rtol, atol):
+            body = Body(**dict(zip(Body.FIELDS, body_values, strict=True)))
+            shoe = Shoe(**dict(zip(Shoe.FIELDS, shoe_values, strict=True)))
+            values, d_body, d_shoe, d_v0, status = _jacobian_forward(body, shoe, v0, area, rtol, atol,
+                                                                     *settings.values())  # fmt: skip
+            d_body = {n: getattr(d_body, n) for n in Body.FIELDS}
+            return values, d_body, {n: getattr(d_shoe, n) for n in Shoe.FIELDS}, d_v0, status
+
+        return program
+
+    body_values = np.array([float(getattr(body, n)) for n in Body.FIELDS])
+    shoe_values = np.array([float(getattr(shoe, n)) for n in Shoe.FIELDS])
+    args = (body_values, shoe_values) + tuple(np.asarray(x, np.float64) for x in scalars)
+    values, d_body, d_shoe, d_v0, status = store("jacobian_forward", build, args, **settings)
+    return values, *unchecked({**d_body, **d_shoe}), d_v0, status  # derivatives: no range check
 
 def _solve_messages(max_steps: int) -> dict[int, str]:
     return {1: "invalid input: a parameter or v0 is out of range",
@@ -240,9 +264,13 @@ def sensitivity(
     derivatives.
     """
     names = _check_metrics(metrics)
-    from ._programs import jacobian_forward  # _jacobian_forward as a stored program (traced once across processes)
-
-    *out, status = jacobian_forward(body, shoe, *_arrays(v0, area, rtol, atol), names, t1, save_dt, max_steps)
+    inputs = (body, shoe, *_arrays(v0, area, rtol, atol))
+    settings = (names, t1, save_dt, max_steps)
+    store = store_for(inputs)  # a program store, installed from above (``_program_hook``)
+    if store is None:
+        *out, status = _jacobian_forward(*inputs, *settings)
+    else:
+        *out, status = _stored_jacobian_forward(store, inputs, *settings)
     values, d_body, d_shoe, d_v0 = raise_on_failure(out, status, _solve_messages(max_steps))
     columns = {n: np.asarray(getattr(d_body, n)) for n in Body.FIELDS}
     columns.update({n: np.asarray(getattr(d_shoe, n)) for n in Shoe.FIELDS})

@@ -9,8 +9,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._names import SHOE_FIELDS
 from ._names import STATUS as STATUS  # per-member codes of a Run; 0 is success
 from ._params import Body, Shoe
+from ._program_hook import store_for
 from ._solver import Tsit5
 from .models import DEFAULT, Model, get_model
 
@@ -116,7 +118,7 @@ def fine_count(t1: float) -> int:
 
 
 @eqx.filter_jit
-def _solve(
+def solve(
     body, shoe, y0, area, t1, rtol, atol, *, n_save: int, max_steps: int, adjoint, ts=None, save_steps: bool = False,
     n_fine: int = 0, model: Model = DEFAULT,
 ):
@@ -193,6 +195,34 @@ def _solve(
     )
 
 
+
+_RUN_ARRAYS = ("ts", "states", "grf", "status", "num_steps", "fine_ts", "fine_states")
+
+
+def _stored_solve(store, inputs, model: Model, settings: dict) -> Run:
+    """``solve`` of concrete inputs through the installed program store (``_program_hook``), as a
+    program of flat arrays: the body and shoe as vectors of their fields. The same Run."""
+    body, shoe, *arrays = inputs  # y0, area, t1, rtol, atol
+    body_fields = model.body_fields
+
+    def build():
+        def program(body_values, shoe_values, y0, area, t1, rtol, atol):
+            body = model.make_body(dict(zip(body_fields, body_values, strict=True)))
+            shoe = Shoe(**dict(zip(SHOE_FIELDS, shoe_values, strict=True)))
+            run = solve(body, shoe, y0, area, t1, rtol, atol, adjoint=diffrax.RecursiveCheckpointAdjoint(),
+                         model=model, **settings)  # fmt: skip
+            return {n: getattr(run, n) for n in _RUN_ARRAYS}
+
+        return program
+
+    body_values = np.stack([np.asarray(getattr(body, n)) for n in body_fields])
+    shoe_values = np.stack([np.asarray(getattr(shoe, n)) for n in SHOE_FIELDS])
+    key = {} if model == DEFAULT else {"model": repr(model)}  # the default's key as before
+    out = store("solve", build, (body_values, shoe_values, *arrays), **settings, **key)
+    saved = {n: None if out[n] is None else jnp.asarray(out[n]) for n in _RUN_ARRAYS}
+    return Run(body=body, shoe=shoe, area=jnp.asarray(arrays[1]), model=model, **saved)
+
+
 def simulate(
     body: Body,
     shoe: Shoe,
@@ -254,22 +284,16 @@ def simulate(
             raise ValueError(f"y0 must have shape ({size},), got {y0.shape}")
         check_scalar("y0", y0, "")
     dtype = jnp.float64
-    from ._programs import solve  # _solve as a stored program where the inputs are concrete
-
-    run = solve(
-        body,
-        shoe,
-        y0,
-        jnp.asarray(area, dtype),
-        jnp.asarray(t1, dtype),
-        jnp.asarray(rtol, dtype),
-        jnp.asarray(atol, dtype),
-        n_save=n_save,
-        max_steps=max_steps,
-        adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
-        n_fine=fine_count(t1),
-        model=model,
-    )
+    inputs = (body, shoe, y0, jnp.asarray(area, dtype), jnp.asarray(t1, dtype), jnp.asarray(rtol, dtype),
+              jnp.asarray(atol, dtype))  # fmt: skip
+    settings = dict(n_save=n_save, max_steps=max_steps, n_fine=fine_count(t1))
+    adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
+    store = store_for(inputs, model)
+    # The default adjoint only: another is an object the store's key would have to hold.
+    if store is None or type(adjoint) is not diffrax.RecursiveCheckpointAdjoint or adjoint.checkpoints is not None:
+        run = solve(*inputs, adjoint=adjoint, model=model, **settings)
+    else:
+        run = _stored_solve(store, inputs, model, settings)
     if not throw:
         return run
     messages = {

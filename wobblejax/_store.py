@@ -9,11 +9,9 @@ import os
 import zipfile
 from pathlib import Path
 
-import jax
 import numpy as np
 
 from ._atomic import atomic_path
-from ._processes import barrier
 
 #: The store's format, in every manifest and fingerprint (2: the device count in the fingerprint, a
 #: checksum of its contents in every chunk).
@@ -44,9 +42,9 @@ def checksum(columns: dict[str, np.ndarray]) -> str:
 
 
 class ChunkStore:
-    """``out/manifest.json`` + ``out/chunk_NNNNNN.npz``; only process 0 writes.
+    """``out/manifest.json`` + ``out/chunk_NNNNNN.npz``.
 
-    The writer holds an exclusive lock on ``out/.lock`` (``flock``, released by the kernel when the
+    The sweep holds an exclusive lock on ``out/.lock`` (``flock``, released by the kernel when the
     process ends, even by SIGKILL) from the check of the manifest until the sweep ends, so two sweeps
     never share a folder: the second is refused. Every chunk file carries the sweep's fingerprint and a
     checksum of its contents, both checked on load; a damaged, edited or foreign chunk is computed
@@ -57,26 +55,8 @@ class ChunkStore:
         self.dir = Path(out)
         self.fingerprint = fingerprint
         self.devices = devices
-        self.writer = jax.process_index() == 0
         self._lock = None
-        if jax.process_count() == 1:
-            self._open(fingerprint, n, chunk_size, resume)
-            return
-        # Several processes: process 0 checks and creates the store, then tells the others.
-        from jax.experimental import multihost_utils
-
-        error = None
-        if self.writer:
-            try:
-                self._open(fingerprint, n, chunk_size, resume)
-            except ValueError as err:
-                error = err
-        barrier("store")
-        failed = int(np.asarray(multihost_utils.broadcast_one_to_all(np.int32(error is not None))))
-        if error is not None:
-            raise error
-        if failed:
-            raise ValueError(f"{self.dir}: refused by process 0 (see its error)")
+        self._open(fingerprint, n, chunk_size, resume)
 
     def _claim(self) -> None:
         """Take the folder's lock, or refuse: another sweep is running on it."""
@@ -181,8 +161,6 @@ class ChunkStore:
         return None
 
     def save(self, k: int, start: int, stop: int, columns: dict) -> None:
-        if not self.writer:
-            return
         with atomic_path(self.path(k), fsync=True) as tmp, open(tmp, "wb") as fh:
             np.savez(fh, start=start, stop=stop, fingerprint=np.str_(self.fingerprint),
                      checksum=np.str_(checksum(columns)), **columns)  # fmt: skip

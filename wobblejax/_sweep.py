@@ -1,13 +1,13 @@
-"""Batches and grids of simulations: chunked, sharded over devices and processes, resumable.
+"""Batches and grids of simulations: chunked, sharded over devices, on Dask workers, resumable.
 
 One path: every member is integrated by the batch integrator (``_batch``: the model, step and
 controller of :func:`wobblejax.simulate`, fused over a struct of arrays, the metrics' features found in
 the loop and refined as :func:`wobblejax.metrics` refines them), under one ``jit`` per chunk shape,
-the chunk's batch axis sharded over every device JAX sees (all processes, with ``jax.distributed``),
-each device running its own loop. With a save grid (``save_dt`` given) a member is
-``simulate`` itself, vmapped, for comparisons with it. Results are plain numpy arrays, in member
-order, on every process. Their classes (``_results``), the on-disk store behind ``out=``/``resume``
-(``_store``), the progress bar (``_progress``) and the processes' barriers (``_processes``) live apart.
+the chunk's batch axis sharded over this process's devices, each device running its own loop; or
+the chunks as tasks on Dask workers (``scheduler=``/``workers=``, ``_dask``). With a save grid
+(``save_dt`` given) a member is ``simulate`` itself, vmapped, for comparisons with it. Results are
+plain numpy arrays, in member order. The on-disk store behind ``out=``/``resume`` (``_store``) and
+the progress bar (``_progress``) live apart.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _dask
+from ._atomic import atomic_path
 from ._names import (
     DEFAULT_ATOL,
     DEFAULT_MAX_STEPS,
@@ -33,12 +34,13 @@ from ._names import (
     METRIC_KEYS,
     RATIOS,
     RECORD_ROWS,
+    STATUS,
     save_count,
 )
-from ._params import Body, Shoe, split_mass
-from ._processes import barrier
+from ._params import Body, Shoe, apply_grid
+from ._program_hook import store_for
 from ._progress import chunk_bar
-from ._results import FLAG_NAMES, BatchResult, SweepResult
+from ._results import FLAG_NAMES, Metrics
 from ._store import ChunkStore, fingerprint
 from .models import DEFAULT, Model, get_model
 
@@ -90,7 +92,7 @@ def _grid_chunk(model: Model = DEFAULT):
     import equinox as eqx
 
     from ._metrics import run_metrics
-    from ._simulate import _solve, fine_count
+    from ._simulate import fine_count, solve
 
     @eqx.filter_jit
     @eqx.debug.assert_max_traces(max_traces=None)  # counts its traces: eqx.debug.get_num_traces(chunk)
@@ -103,7 +105,7 @@ def _grid_chunk(model: Model = DEFAULT):
             # The one solve path of simulate (throw=False), saving at the batch save times.
             # v0 < 0 (moving up at "touchdown") is invalid input, as in simulate: NaN makes it status 1.
             y0 = jnp.where(values["v0"] >= 0, model.touchdown_state(values["v0"]), jnp.nan)
-            run = _solve(
+            run = solve(
                 body, shoe, y0, area, t1, rtol, atol, n_save=2 if ts is None else len(ts),
                 max_steps=max_steps, adjoint=diffrax.RecursiveCheckpointAdjoint(), ts=ts,
                 save_steps=ts is None, n_fine=0 if ts is None else fine_count(t1), model=model,
@@ -123,7 +125,7 @@ def _mesh(devices=None):
 def _compute_chunk(
     members: dict[str, np.ndarray], settings: BatchSettings, mesh, rows: int = RECORD_ROWS, model: Model = DEFAULT
 ) -> dict[str, np.ndarray]:
-    """Run one padded chunk sharded over the mesh; return numpy arrays (on every process)."""
+    """Run one padded chunk sharded over the mesh; return numpy arrays."""
     return _finish_chunk(_launch_chunk(members, settings, mesh, rows, model), members, settings, mesh, rows, model)
 
 
@@ -141,9 +143,7 @@ def _launch_chunk(members: dict[str, np.ndarray], settings: BatchSettings, mesh,
     }
     scalars = [jnp.asarray(x, jnp.float64) for x in (settings.area, settings.rtol, settings.atol)]
     if settings.save_dt is None:
-        from ._programs import batch  # _batch.compiled(...)(...) as a stored program (traced once across processes)
-
-        tree = batch(mesh, settings.t1, rows, global_in, *scalars, jnp.int32(settings.max_steps), model)
+        tree = _batch_chunk(mesh, settings.t1, rows, global_in, *scalars, jnp.int32(settings.max_steps), model)
     else:
         m, status, steps = _grid_chunk(model)(global_in, *scalars, t1=settings.t1, save_dt=settings.save_dt,
                                   max_steps=settings.max_steps)  # fmt: skip
@@ -152,20 +152,32 @@ def _launch_chunk(members: dict[str, np.ndarray], settings: BatchSettings, mesh,
     return tree
 
 
+def _batch_chunk(mesh, t1: float, rows: int, members: dict, area, rtol, atol, max_steps, model: Model):
+    """``_batch.compiled(mesh, t1, rows, model)(members, area, rtol, atol, max_steps)``, through the
+    installed program store where there is one (``_program_hook``); returns its jax arrays without
+    waiting for them (the sweep starts the next chunk meanwhile)."""
+    store = store_for(members, model)
+
+    def build():  # only where the program is not stored yet: a warm sweep imports neither _batch nor diffrax
+        from ._batch import compiled
+
+        return compiled(mesh, t1, rows, model)
+
+    if store is None:
+        return build()(members, area, rtol, atol, max_steps)
+    devices = [int(d.id) for d in mesh.devices.flat]
+    key = {} if model == DEFAULT else {"model": repr(model)}  # the default's key as before
+    return store("batch", build, (members, area, rtol, atol, max_steps), wait=False, t1=float(t1), rows=int(rows),
+                 mesh=(mesh.axis_names, mesh.devices.shape, devices), **key)  # fmt: skip
+
 def _finish_chunk(tree: dict, members: dict[str, np.ndarray], settings: BatchSettings, mesh, rows: int,
                   model: Model = DEFAULT) -> dict:  # fmt: skip
-    """The numpy outputs of a launched chunk (on every process), with the members that outgrew the
-    step limit or the record of the rise run again."""
-    if jax.process_count() > 1:
-        from jax.experimental import multihost_utils
-
-        barrier("chunk")
-        tree = multihost_utils.process_allgather(tree, tiled=True)
+    """The numpy outputs of a launched chunk, with the members that outgrew the step limit or the
+    record of the rise run again."""
     part = {k: np.array(v) for k, v in tree.items()}
     short = part.pop("short")
     # Members that outgrew the first step limit run again with simulate's, and members whose rise to
-    # the impact peak outgrew the record with a longer one (every process sees the same gathered
-    # status, so all of them take this branch together).
+    # the impact peak outgrew the record with a longer one.
     again = np.flatnonzero(((part["status"] == 2) & bool(settings.retry_max_steps)) | short)
     if again.size and (settings.retry_max_steps or rows < MAX_RECORD_ROWS):
         ndev = mesh.devices.size
@@ -184,28 +196,103 @@ def _finish_chunk(tree: dict, members: dict[str, np.ndarray], settings: BatchSet
 
 
 # --------------------------------------------------------------------------------------------
+# What a batch and a sweep return: per-member metrics, status and steps as numpy arrays, in member
+# order; a sweep's shaped like its grid, with its CSV and its figure.
+
+
+class BatchResult:
+    """Metrics of a batch (``simulate_batch``), one entry per member, in member order.
+
+    Attributes:
+        metrics: a :class:`wobblejax.Metrics` of numpy arrays shaped ``(n,)``; NaN where a member
+            failed or a feature does not exist.
+        status: per-member code of ``wobblejax.STATUS`` (0 ok, 1 invalid input, 2 step limit ...).
+        num_steps: accepted solver steps per member.
+        chunks_computed, chunks_loaded: how many chunks this call computed, and read back from ``out``.
+    """
+
+    def __init__(self, columns: dict[str, np.ndarray], shape: tuple[int, ...], chunks_computed=0, chunks_loaded=0):
+        self._columns = {k: v.reshape(shape) for k, v in columns.items()}
+        fields = {n: self._columns[n] for n in list(METRIC_KEYS) + list(FLAG_NAMES)}
+        self.metrics = Metrics(**fields)
+        self.status = self._columns["status"]
+        self.num_steps = self._columns["num_steps"]
+        self.chunks_computed = chunks_computed
+        self.chunks_loaded = chunks_loaded
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.status.shape
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.status == 0
+
+    def failures(self) -> dict[str, int]:
+        """Number of failed members by reason."""
+        codes, counts = np.unique(self.status[self.status != 0], return_counts=True)
+        return {STATUS.get(int(c), str(int(c))): int(n) for c, n in zip(codes, counts, strict=True)}
+
+
+class SweepResult(BatchResult):
+    """A :class:`BatchResult` on a Cartesian grid (``sweep``): arrays shaped like the grid.
+
+    Attributes:
+        grid: the axes, ``{name: 1-D values}`` in keyword order (SI units, ``GRID_UNITS``).
+        body, shoe, v0, t1, area: the base point the grid varies; ``model``: the model swept.
+    """
+
+    def __init__(self, columns, grid: dict[str, np.ndarray], base, model=None, **counts):
+        super().__init__(columns, tuple(len(v) for v in grid.values()), **counts)
+        self.grid = grid
+        self.body, self.shoe, self.v0, self.t1, self.area = base
+        self.model = model
+
+    def points(self) -> dict[str, np.ndarray]:
+        """The parameter values of every grid point, each shaped like the grid."""
+        mesh = np.meshgrid(*self.grid.values(), indexing="ij")
+        return dict(zip(self.grid, mesh, strict=True))
+
+    def to_csv(self, path) -> None:
+        """One row per grid point (C order): the parameter values, the metrics (SI names), flags, status.
+
+        Parameter values are written to 15 significant digits, so a grid from ``np.linspace(0.2, 1, 5)``
+        reads 0.6, as typed, not 0.6000000000000001; metrics in full (``repr``). Written atomically
+        (a temporary file renamed into place): nothing half-written.
+        """
+        import csv
+
+        points = {k: v.ravel() for k, v in self.points().items()}
+        cols = {METRIC_KEYS[n]: getattr(self.metrics, n).ravel() for n in METRIC_KEYS}
+        flags = {n: getattr(self.metrics, n).ravel() for n in FLAG_NAMES}
+        header = list(points) + list(cols) + list(flags) + ["status"]
+        with atomic_path(path, fsync=True) as tmp, open(tmp, "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(header)
+            for i in range(self.status.size):
+                row = [repr(float(f"{float(points[k][i]):.15g}")) for k in points]
+                row += ["" if np.isnan(cols[k][i]) else repr(float(cols[k][i])) for k in cols]
+                row += [int(bool(flags[k][i])) for k in flags] + [int(self.status.ravel()[i])]
+                writer.writerow(row)
+
+    def plot(self, path=None, *, kind: str = "metrics", metrics=("impact_peak", "active_peak"), max_curves=7):
+        """A figure of the sweep, saved to ``path`` (PNG) if given; returns the figure.
+
+        ``kind="metrics"``: each metric (N, s or N/s) against the first grid axis, one line per value
+        of the second axis (others at their first value). ``kind="grf"``: a family of GRF curves
+        like Fig. 3, re-simulated for up to ``max_curves`` values along the first axis.
+        """
+        from ._plot import save_figure
+        from ._plot.sweep import plot_sweep
+
+        fig = plot_sweep(self, kind=kind, metrics=metrics, max_curves=max_curves)
+        if path is not None:
+            save_figure(fig, path, fsync=True, close=False)
+        return fig
+
+
+# --------------------------------------------------------------------------------------------
 # Members: flat numpy arrays of every Body and Shoe field plus v0.
-
-
-def member_model(body, shoe: Shoe, v0, point: dict, model: Model = DEFAULT):
-    """Body, Shoe, v0 of one grid point of ``model`` (validated: for plotting)."""
-    values = model.columns(body, shoe, v0=v0)
-    _apply(values, {k: np.asarray(v) for k, v in point.items()})
-    return model.make_body(values), Shoe(**{n: values[n] for n in Shoe.FIELDS}), values["v0"]
-
-
-def _apply(values: dict, grid_values: dict) -> None:
-    """Set the grid's values into the member columns; mass ratios at constant segment totals (section 2)."""
-    for name, val in grid_values.items():
-        if name not in RATIOS:
-            values[name] = val
-    for ratio, (top, bottom) in RATIOS.items():
-        if ratio in grid_values:
-            r = np.asarray(grid_values[ratio], dtype=float)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                masses = split_mass(values[top] + values[bottom], r)
-            for name, mass in zip((top, bottom), masses, strict=True):
-                values[name] = np.where(r > 0, mass, np.nan)  # r <= 0: an invalid member
 
 
 def _leaf(value, n: int, name: str) -> np.ndarray:
@@ -232,9 +319,11 @@ def _run_members(members, settings, *, chunk_size, progress, out, resume, device
                  model: Model = DEFAULT, scheduler: str | None = None, workers: int | None = None):  # fmt: skip
     n = len(members["v0"])
     on_dask = scheduler is not None or workers is not None
-    if on_dask and (devices is not None or jax.process_count() > 1):
-        raise ValueError("give devices (this process, or jax.distributed) or a Dask cluster (scheduler or workers), "
-                         "not both")  # fmt: skip
+    if jax.process_count() > 1:
+        raise ValueError("a sweep runs in one process (its devices) or on a Dask cluster (scheduler= or workers=), "
+                         "not under jax.distributed")  # fmt: skip
+    if on_dask and devices is not None:
+        raise ValueError("give devices (this process) or a Dask cluster (scheduler or workers), not both")
     mesh = None if on_dask else _mesh(devices)
     ndev = 1 if on_dask else mesh.devices.size  # a Dask task runs its chunk on one device of its worker
     if chunk_size is None:
@@ -259,28 +348,7 @@ def _run_members(members, settings, *, chunk_size, progress, out, resume, device
     try:
         stored = {}
         if store is not None and resume:
-            load = lambda k: store.load(k, *bounds[k])  # noqa: E731
-            if jax.process_count() == 1:
-                stored = {k: part for k in range(n_chunks) if (part := load(k)) is not None}
-            else:
-                # Every process must compute the same chunks (they run as one program): process 0 decides,
-                # and the others read the chunks it found only after it has said so (its writes are done).
-                from jax.experimental import multihost_utils
-
-                mask = np.zeros(n_chunks, np.int32)
-                if jax.process_index() == 0:
-                    stored = {k: part for k in range(n_chunks) if (part := load(k)) is not None}
-                    mask[list(stored)] = 1
-                barrier("resume")
-                mask = np.asarray(multihost_utils.broadcast_one_to_all(mask))
-                if jax.process_index() != 0:
-                    stored = {int(k): load(int(k)) for k in np.flatnonzero(mask)}
-                    missing = [k for k, part in stored.items() if part is None]
-                    if missing:
-                        raise ValueError(
-                            f"out={str(store.dir)!r}: process {jax.process_index()} cannot read chunk {missing[0]}, "
-                            "which process 0 has; with several processes out= must be on a shared filesystem"
-                        )
+            stored = {k: part for k in range(n_chunks) if (part := store.load(k, *bounds[k])) is not None}
     except BaseException:
         if store is not None:
             store.close()
@@ -474,9 +542,9 @@ def simulate_batch(
             bit as a local run on one device; ``out``/``resume`` work as locally (the client writes each
             chunk as it lands). A model runs on the workers by its registered name.
 
-    The batch axis is sharded over ``devices`` (default ``jax.devices()``): every local device and, after
-    ``jax.distributed.initialize``, every process; each process computes its share and all
-    processes receive the full result in member order.
+    The batch axis is sharded over ``devices`` (default ``jax.devices()``, this process's). Beyond one
+    machine a sweep runs on Dask (``scheduler=``), not under ``jax.distributed`` (a ValueError): the
+    chunks are independent tasks, and the Dask path measured as fast on one machine (benchmarks/RESULTS.md).
     """
     model = DEFAULT if model is None else get_model(model)
     v0s = np.asarray(v0s, dtype=np.float64)  # a list of velocities is one leaf, not many scalars
@@ -575,7 +643,7 @@ def sweep_axes(body, shoe, grids: dict, *, v0=0.6, t1=0.25, area=None, save_dt=B
     n = int(np.prod(shape))
     mesh = np.meshgrid(*axes.values(), indexing="ij")
     values = {k: np.full(n, x) for k, x in model.columns(body, shoe, v0=v0).items()}
-    _apply(values, {name: m.ravel() for name, m in zip(axes, mesh, strict=True)})
+    apply_grid(values, {name: m.ravel() for name, m in zip(axes, mesh, strict=True)})
     members = {k: np.asarray(v, dtype=np.float64) for k, v in values.items()}
     settings = BatchSettings.checked(t1, area, save_dt, rtol, atol, max_steps)
     columns, counts = _run_members(members, settings, chunk_size=chunk_size, progress=progress, out=out,

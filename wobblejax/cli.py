@@ -17,6 +17,7 @@ import sys
 import warnings
 
 from ._commands._common import UserError, outputs
+from ._programs import enable_compilation_cache
 
 #: Subcommand name -> the module that implements it, in the order ``--help`` lists them.
 COMMANDS = {
@@ -97,9 +98,9 @@ def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     warnings.formatwarning = lambda message, *_, **__: f"wobblejax {args.command}: warning: {message}\n"
-    from ._config import enable_compilation_cache
-
-    enable_compilation_cache()  # before jax is imported: only its environment variables; no cache: one warning
+    # JAX's persistent cache and the program store, before jax is imported (only its environment
+    # variables); no usable folder: one warning
+    enable_compilation_cache()
     try:
         # Every output file is checked before any work, so a bad path never costs a run, and the
         # files land together at the end: a failure leaves none of them written.

@@ -14,7 +14,8 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from .._reproduce import claims_console, reproduce
+    from .._report import reproduce
+    from .._reproduce import claims_console
 
     start = time.perf_counter()
 

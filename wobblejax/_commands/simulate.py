@@ -61,6 +61,69 @@ def run_model(args, model) -> int:
     return 0
 
 
+def simulate_with_metrics(body, shoe, *, v0: float, t1: float, area: float = 2.0) -> dict:
+    """``wj.simulate`` (the command line's settings) and ``wj.metrics`` of one run as ONE program of
+    the program store (``_programs``): a warm command loads it and neither traces nor compiles.
+
+    Returns numpy arrays: ``ts``, ``states``, ``grf``, ``status``, ``num_steps``, ``fine_ts``,
+    ``fine_states`` and ``metrics`` ({Metrics field: value}). On a failed solve (status != 0) it
+    raises the error ``simulate`` raises (by running it), so the messages stay those of the API.
+    """
+    import dataclasses
+
+    import numpy as np
+
+    from .. import _programs
+    from .._names import BODY_FIELDS, DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, DEFAULT_SAVE_DT, SHOE_FIELDS
+    from .._params import Body, Shoe
+
+    settings = dict(t1=float(t1), save_dt=DEFAULT_SAVE_DT, max_steps=DEFAULT_MAX_STEPS)
+
+    def build():  # only where the program is not stored yet: a warm command imports neither diffrax nor the solve
+        from .._metrics import run_metrics
+        from .._simulate import simulate
+
+        def program(body_values, shoe_values, v0, area, rtol, atol):
+            body = Body(**dict(zip(BODY_FIELDS, body_values, strict=True)))
+            shoe = Shoe(**dict(zip(SHOE_FIELDS, shoe_values, strict=True)))
+            run = simulate(body, shoe, v0=v0, area=area, rtol=rtol, atol=atol, throw=False, **settings)
+            found = run_metrics(run)
+            return dict(
+                ts=run.ts, states=run.states, grf=run.grf, status=run.status, num_steps=run.num_steps,
+                fine_ts=run.fine_ts, fine_states=run.fine_states,
+                metrics={f.name: getattr(found, f.name) for f in dataclasses.fields(found)},
+            )  # fmt: skip
+
+        return program
+
+    body_values = np.array([float(getattr(body, n)) for n in BODY_FIELDS])
+    shoe_values = np.array([float(getattr(shoe, n)) for n in SHOE_FIELDS])
+    args = (body_values, shoe_values, float(v0), float(area), DEFAULT_RTOL, DEFAULT_ATOL)
+    out = _programs.run("simulate", build, args, **settings)
+    if int(out["status"]) != 0:  # the API's own error (and message), from the API's own solve
+        from .._simulate import simulate
+
+        simulate(body, shoe, v0=v0, area=area, **settings)
+        raise RuntimeError(f"the solve failed with status {int(out['status'])}")  # not reached
+    return out
+
+
+def _metrics_dict(found: dict) -> dict:
+    """``Metrics.to_dict()`` of a program's {field: value}: plain numbers keyed by their SI names."""
+    out = {key: float(found[name]) for name, key in METRIC_KEYS.items()}
+    out.update({flag: bool(found[flag]) for flag in ("has_impact_peak", "has_active_peak", "took_off")})
+    return out
+
+
+def _as_run(out: dict, body, shoe, area: float = 2.0):
+    """A :class:`wobblejax.Run` of ``simulate_with_metrics``'s outputs (imports the solver's module)."""
+    import jax.numpy as jnp
+
+    from .._simulate import Run
+
+    fields = ("ts", "states", "grf", "status", "num_steps", "fine_ts", "fine_states")
+    return Run(body=body, shoe=shoe, area=jnp.asarray(area), **{n: jnp.asarray(out[n]) for n in fields})
+
 def run(args) -> int:
     if check_model_option(args) != DEFAULT_NAME:
         model = model_option(args)
@@ -68,12 +131,10 @@ def run(args) -> int:
             raise UserError("--csv, --plot, --set and --shoe are for the default model (liu_nigg_2000)")
         return run_model(args, model)
     body, shoe = model_from_args(args)
-    from .._programs import as_run, metrics_dict, simulate_with_metrics
-
     with busy(args, "solving (a first run also compiles)"):
         out = simulate_with_metrics(body, shoe, v0=args.v0, t1=args.t1)  # one stored program
-        values = metrics_dict(out["metrics"])
-    result = as_run(out, body, shoe) if args.csv or args.plot else None
+        values = _metrics_dict(out["metrics"])
+    result = _as_run(out, body, shoe) if args.csv or args.plot else None
     if args.csv:
         write_trace(result, args.csv)
     if args.plot:

@@ -6,7 +6,7 @@ import numpy as np
 
 from .._names import GRID_UNITS as UNITS
 from .._names import METRIC_KEYS
-from .._sweep import member_model
+from .._params import member_model
 from ..models import DEFAULT
 from . import colormap, subplots
 from .grf import describe_model, plot_grf, wrap
