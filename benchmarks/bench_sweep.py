@@ -357,7 +357,7 @@ per member on one core at rtol 1e-6: XLA's batched arithmetic is not the limit; 
    multi-process path and the issue's design are `shard_map`'s). (c) **The logarithm**: XLA's CPU `log` costs
    4.3-4.8 ns an element here against 1.3-1.4 for its `exp` and 6-8.5 for `pow(x, 0.2)` (1024 elements, one
    core); the contact law takes two logarithms an evaluation, so they were a quarter of the loop.
-   `wobblejax/_log.py`'s `log_positive` (the exponent from the bits, then 2 atanh(s) of the mantissa as its series;
+   `wobblejax/_fast_log.py`'s `log_positive` (the exponent from the bits, then 2 atanh(s) of the mantissa as its series;
    within 2 ulp of numpy's log, `tests/test_contact.py`) costs 1.2 ns: the loop 17.6 -> 14.3 ms (1.23x), the
    vector field's kernel 22.5 -> 13.5 us. The controller's `(1/err)^(1/5)` is now an exp and that log (its kernel
    16 -> 6 us). It is the loop's only (`_batch._loop_field`): used in every vector field of the refinement,
@@ -499,10 +499,10 @@ ARITHMETIC = {"add", "sub", "mul", "div", "max", "min", "neg", "abs", "sqrt", "i
 def step_op_counts():
     """(exps, logs, other arithmetic) of one loop iteration's numerics per member: the Tsit5 step (six
     new vector-field evaluations), the error norm and the controller's power (an exp and a log, as the
-    loop takes it), counted in its jaxpr; a call of the package's logarithm (``_log.log_positive``, a
+    loop takes it), counted in its jaxpr; a call of the package's logarithm (``_fast_log.log_positive``, a
     ``custom_jvp`` of bit arithmetic and a series) counts as one log, its inside not at all."""
     from wobblejax import _batch
-    from wobblejax._log import log_positive
+    from wobblejax._fast_log import log_positive
     from wobblejax._model import vector_field
 
     args = (wj.Body(), wj.Shoe.hard(), 2.0)
@@ -523,10 +523,10 @@ def step_op_counts():
 
 
 def op_costs(n=4096, reps=64):
-    """Seconds per element of a float64 exp, a log (the package's, ``_log.log_positive``, as the loop
+    """Seconds per element of a float64 exp, a log (the package's, ``_fast_log.log_positive``, as the loop
     takes it) and an arithmetic operation on one XLA device (independent operations fused over n
     elements: throughput, as in the loop)."""
-    from wobblejax._log import log_positive
+    from wobblejax._fast_log import log_positive
 
     x = jax.device_put(jnp.linspace(0.5, 1.5, n), jax.devices()[0])
     kernels = {

@@ -58,10 +58,10 @@ def test_vectorised():
 
 
 def test_log_positive_is_within_two_ulp_of_numpy():
-    """The batch loop's logarithm (``_log.log_positive``, bit arithmetic and a series) against numpy's
+    """The batch loop's logarithm (``_fast_log.log_positive``, bit arithmetic and a series) against numpy's
     over the whole range of normal float64 numbers (XLA's CPU code flushes subnormals to 0), near 1,
     and at the deformations and speeds of a run."""
-    from wobblejax._log import log_positive
+    from wobblejax._fast_log import log_positive
 
     rng = np.random.default_rng(3)
     x = np.concatenate([
@@ -75,7 +75,7 @@ def test_log_positive_is_within_two_ulp_of_numpy():
 
 
 def test_log_positive_derivatives_are_those_of_log():
-    from wobblejax._log import log_positive
+    from wobblejax._fast_log import log_positive
 
     for x in (1e-7, 0.37, 1.0, 3.5e4):
         assert float(jax.grad(log_positive)(x)) == pytest.approx(1 / x, rel=1e-15)
@@ -85,7 +85,7 @@ def test_log_positive_derivatives_are_those_of_log():
 def test_the_contact_law_with_the_loops_log_is_the_law():
     """The batch loop's contact law (``log=log_positive``) against the default one (XLA's log), in
     compression, rebound and out of contact, and its derivatives along (x, v)."""
-    from wobblejax._log import log_positive
+    from wobblejax._fast_log import log_positive
 
     rng = np.random.default_rng(5)
     x = np.concatenate([10.0 ** rng.uniform(-9, -1.5, 2000), [-1e-3, 0.0]])

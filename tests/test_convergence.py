@@ -15,7 +15,7 @@ import pytest
 from scipy.optimize import least_squares
 
 from wobblejax import _fit
-from wobblejax._identify_report import bound_sentence
+from wobblejax._identify import bound_sentence
 
 K = 4
 T = np.linspace(0.0, 1.0, 200)

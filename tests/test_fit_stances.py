@@ -55,7 +55,7 @@ def test_the_stance_fits_block_jacobian_equals_forward_mode_over_every_parameter
     found = wj.stances(_trace())
     ts, fs = found.windows(found.select(), 0.03)
     n = max(len(t) for t in ts)
-    grid = _fit_stances._Grid(t1=0.05, save_dt=_fit_stances.SAVE_DT, n_stances=len(ts))
+    grid = _fit_stances.StanceGrid(t1=0.05, save_dt=_fit_stances.SAVE_DT, n_stances=len(ts))
     data = {"ts": jnp.asarray(np.array([np.pad(t, (0, n - len(t)), mode="edge") for t in ts])),
             "grf": jnp.asarray(np.array([np.pad(f, (0, n - len(f))) for f in fs])),
             "weight": jnp.asarray(np.array([np.pad(np.ones(len(t)), (0, n - len(t))) for t in ts])),
@@ -145,7 +145,7 @@ def test_cli_identify_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys
 
 @pytest.mark.slow
 def test_cli_identify_end_to_end_on_the_shipped_trial(tmp_path, capsys, monkeypatch):
-    import wobblejax._identify_report as report
+    import wobblejax._identify as report
 
     out = tmp_path / "report"
     args = ["identify", str(wj.example_trial()), "--rate", "300", "--vertical", "Fy", "--mass", "69",
@@ -176,7 +176,7 @@ def test_cli_identify_end_to_end_on_the_shipped_trial(tmp_path, capsys, monkeypa
 def test_impact_errors_of_stances_without_an_impact_peak():
     """A runner without an impact peak (a forefoot strike, a filtered trace: OpenSim's grf_run.mot)
     has none measured: no error is computed against it, and the report and the CLI say so."""
-    from wobblejax import _fit_stances, _identify_report
+    from wobblejax import _fit_stances, _identify
 
     rate, contact, flight = 1000.0, 0.25, 0.12
     t = np.arange(0.0, 4 * (contact + flight) + 0.1, 1 / rate)
@@ -193,7 +193,7 @@ def test_impact_errors_of_stances_without_an_impact_peak():
         impact, r2, r2_per_stance, names, poorly_determined = imp, 0.9, np.array([0.9]), ("m1",), ()
         result = type("R", (), {"converged": True})()
 
-    text = "\n".join(_identify_report._verdict(Fit(), {"r2_ensemble": 0.9, "r2_table": 0.5}))
+    text = "\n".join(_identify._verdict(Fit(), {"r2_ensemble": 0.9, "r2_table": 0.5}))
     assert "have no impact peak" in text and "has one" in text
 
 

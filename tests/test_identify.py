@@ -14,7 +14,7 @@ import pytest
 import reference as ref
 
 import wobblejax as wj
-from wobblejax._identify import check_structure, fit_body, profile_likelihood
+from wobblejax._fit_body import check_structure, fit_body, profile_likelihood
 from wobblejax.cli import main
 
 T1, DT = 0.08, 5e-4  # s: 161 samples at 2 kHz

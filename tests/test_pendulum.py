@@ -102,7 +102,7 @@ def test_jit_vmap_and_forward_mode_gradients():
 
     def forces(a, v0):
         s = wj.Shoe(a, shoe.b, shoe.c, shoe.d, shoe.e)
-        return solve_pendulum(s, 8.5, v0, 1.0, ts, adjoint=diffrax.ForwardMode(), event=False)[2]
+        return solve_pendulum(s, 8.5, v0, 1.0, ts, adjoint=diffrax.ForwardMode(), event=False).force
 
     batch = jax.jit(jax.vmap(forces))  # one compilation for every evaluation below
     a0, h_a, h_v = 1e6, 10.0, 1e-6

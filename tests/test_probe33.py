@@ -87,16 +87,16 @@ class _FakeFit:
         converged, reason, iterations = True, "converged", 5
 
 
-def test_identify_reports_a_one_stance_file(tmp_path, monkeypatch):
-    from wobblejax import _fit_stances, _identify_report
+def test_identifys_a_one_stance_file(tmp_path, monkeypatch):
+    from wobblejax import _fit_stances, _identify
 
     path = _one_stance_file(tmp_path)
     ensemble = {"files": {"stances": "stances.png", "fit": "fit.png", "ensemble": "ensemble.png"},
                 "r2_ensemble": 0.9, "r2_table": 0.5, "t": np.linspace(0, 0.1, 11), "mean": np.linspace(0, 1, 11),
                 "fitted": np.linspace(0, 1, 11), "impact_all": {"n": 0, "mean": None, "time": None}}  # fmt: skip
     monkeypatch.setattr(_fit_stances, "fit_stances", lambda *a, **k: _FakeFit())
-    monkeypatch.setattr(_identify_report, "_figures", lambda *a, **k: ensemble)
-    out, _ = _identify_report.identify(path, tmp_path / "report", mass=69.0, which=1, screen=16)
+    monkeypatch.setattr(_identify, "_figures", lambda *a, **k: ensemble)
+    out, _ = _identify.identify(path, tmp_path / "report", mass=69.0, which=1, screen=16)
     text = (out / "report.md").read_text()
     assert "1 full stance (0 cut off and dropped)" in text and "numbers 1 of 1" in text
     assert "(one stance: no SD)" in text and "fewer than 3 stances" in text and "nan" not in text
@@ -128,7 +128,7 @@ def test_stance_fit_options_are_refused_before_the_fit(tmp_path, capsys, monkeyp
 
 
 def test_identify_polishes_as_many_starts_as_fit_body_and_shows_its_out_default(monkeypatch, capsys):
-    from wobblejax import _identify_report
+    from wobblejax import _identify
     from wobblejax._commands import fit_body
 
     seen = {}
@@ -137,7 +137,7 @@ def test_identify_polishes_as_many_starts_as_fit_body_and_shows_its_out_default(
         seen.update(kwargs)
         raise ValueError("stopped after the call")
 
-    monkeypatch.setattr(_identify_report, "identify", stop)
+    monkeypatch.setattr(_identify, "identify", stop)
     assert main(["identify", TRIAL, *READ]) == 2
     assert seen["starts"] == fit_body.DEFAULT_STARTS == 4 and seen["screen"] == 2048
     with pytest.raises(SystemExit):
@@ -181,7 +181,7 @@ def test_every_fitting_command_exits_1_with_its_reason_when_not_converged(tmp_pa
     """Issue 33 items 13, 14: identify runs the fit fit-body runs and exits as it does (1 with the reason
     on one stderr line when the fit stopped at its iteration limit, the report still written), and shows
     its fit while it runs, with the start it is at."""
-    from wobblejax import _fit_stances, _identify_report, _progress
+    from wobblejax import _fit_stances, _identify, _progress
 
     ensemble = {"files": {"stances": "stances.png", "fit": "fit.png", "ensemble": "ensemble.png"},
                 "r2_ensemble": 0.9, "r2_table": 0.5, "t": np.linspace(0, 0.1, 11), "mean": np.linspace(0, 1, 11),
@@ -193,7 +193,7 @@ def test_every_fitting_command_exits_1_with_its_reason_when_not_converged(tmp_pa
         return _fake_stance_fit(converged=False)
 
     monkeypatch.setattr(_fit_stances, "fit_stances", fit)
-    monkeypatch.setattr(_identify_report, "_figures", lambda *a, **k: ensemble)
+    monkeypatch.setattr(_identify, "_figures", lambda *a, **k: ensemble)
     monkeypatch.setattr(_progress, "DELAY", 0.0)
     for command, extra in (("fit-body", ["--stances", "2", "--json"]), ("identify", ["--out", str(tmp_path / "r")])):
         assert main([command, TRIAL, *READ, *extra]) == 1
@@ -267,7 +267,7 @@ def test_identify_reruns_into_its_own_folder_and_removes_a_killed_runs_leftover(
     import fcntl
 
     from wobblejax._atomic import check_report_folder
-    from wobblejax._identify_report import is_report_file
+    from wobblejax._identify import is_report_file
 
     out = tmp_path / "runner8"
     out.mkdir()

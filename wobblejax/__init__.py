@@ -38,7 +38,7 @@ _EXPORTS = {
     **dict.fromkeys(("ShoeFit", "fit_shoe"), "_fit_shoe"),
     **dict.fromkeys(("HeldOut", "StanceFit", "fit_stances", "score_heldout"), "_fit_stances"),
     **dict.fromkeys(("EXAMPLE_TRIALS", "ForcePlate", "example_trial", "read_force_plate"), "_forceplate"),
-    **dict.fromkeys(("BodyFit", "Profile", "fit_body", "profile_likelihood", "synthetic_grf"), "_identify"),
+    **dict.fromkeys(("BodyFit", "Profile", "fit_body", "profile_likelihood", "synthetic_grf"), "_fit_body"),
     **dict.fromkeys(("GrfCurve", "PendulumCurve", "read_grf_csv", "read_pendulum_csv"), "_io"),
     **dict.fromkeys(("METRIC_KEYS", "metrics"), "_metrics"),
     **dict.fromkeys(("STATE_NAMES", "total_energy", "touchdown_state", "vector_field"), "_model"),

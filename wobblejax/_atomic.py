@@ -5,11 +5,13 @@ A command's output files are checked before its work (``check_output_file``) and
 defers the move into place to the block's end, where all of them move at once, or none if the block
 failed. Report folders (``reproduce``, ``identify``) are written whole beside their final name
 (``report_folder``), under a lock, so that a rerun can tell a killed run's leftover from a live one.
+JSON outputs are written through ``json_safe`` (NaN as null: strict JSON).
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import re
 import shutil
@@ -219,3 +221,16 @@ def report_folder(out: str | os.PathLike, is_own):
         raise
     finally:
         os.close(fd)
+
+
+def json_safe(value):
+    """NaN and infinities as null, numpy scalars as Python numbers, recursively."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if hasattr(value, "item") and getattr(value, "ndim", 1) == 0:
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value

@@ -4,7 +4,7 @@ The state of a batch is a struct of arrays: each of the model's n state componen
 Nigg 2000), t and the end of the next step a ``(B,)`` array (the state an ``(n, B)`` array, one
 contiguous row per component). One ``lax.while_loop`` runs the package's own Tsit5 step
 (``_solver.Tsit5``, diffrax's tableau; the model's vector field and the contact law of ``_contact``,
-called on ``(B,)`` arrays, their logarithms by ``_log.log_positive``; any model on the seam of
+called on ``(B,)`` arrays, their logarithms by ``_fast_log.log_positive``; any model on the seam of
 ``wobblejax.models``), the error norm written out, diffrax's ``PIDController`` rule
 (an I controller: its defaults; its power as an exp and that log) and the
 accept/reject ``where`` of every member at once: a few fused kernels an iteration, no step buffer.
@@ -43,7 +43,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._log import log_positive
+from ._fast_log import log_positive
 from ._metrics import (
     IMPACT_WINDOW,
     LOADING_BAND,
@@ -71,7 +71,7 @@ _ERROR_ORDER = Tsit5().error_order(diffrax.ODETerm(DEFAULT.vector_field))  # 5 (
 
 
 def _loop_term(model: Model) -> diffrax.ODETerm:
-    """The loop's vector field: the model's equations, their logarithms by ``_log.log_positive``, faster
+    """The loop's vector field: the model's equations, their logarithms by ``_fast_log.log_positive``, faster
     than XLA's on the CPU. Not in the refinement, ``simulate`` or the metrics: it is ~45 operations where
     XLA's log is one, and in every vector field of those larger programs it made them longer to compile
     and to load from the store (the measurements: benchmarks/RESULTS.md, note 22)."""
@@ -84,7 +84,7 @@ OUTPUTS = ("impact_peak", "impact_time", "active_peak", "active_time", "loading_
 
 def _force_and_rate(y, k, body, shoe, area, model: Model):
     """F (N) and dF/dt (N/s) along the flow at states y (n, B) with derivatives k = f(y) (n, B): the
-    model's ``force_and_rate`` with the loop's logarithm (``_log.log_positive``)."""
+    model's ``force_and_rate`` with the loop's logarithm (``_fast_log.log_positive``)."""
     return model.force_and_rate(y, k, body, shoe, area, log=log_positive)
 
 

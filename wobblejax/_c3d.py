@@ -22,7 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ._names import MIN_SAMPLES  # a curve needs at least this many samples
+from ._names import (
+    GRAVITY,
+    MIN_SAMPLES,  # a curve needs at least this many samples
+)
 
 #: Position of Fz (1-based) among a platform's channels, by platform TYPE; type 3 sums four.
 _FZ_CHANNELS = {1: (3,), 2: (3,), 3: (5, 6, 7, 8), 4: (3,), 5: (3,), 6: (3,), 7: (3,)}
@@ -139,7 +142,6 @@ def read_grf_c3d(path: str | os.PathLike, *, plate: int = 1, body_mass: float | 
     time = np.arange(force.size, dtype=float) / rate
     if body_mass is None:
         return time, force
-    from ._params import GRAVITY
 
     return time, force, force / (float(body_mass) * GRAVITY)
 

@@ -19,7 +19,7 @@ def _safe_log(x: jax.Array, log: Log = jnp.log) -> tuple[jax.Array, jax.Array]:
     and so that their derivatives (``p x^p / x``) reuse the same exponentials: the contact law is
     most of the arithmetic of a solve step, and three ``pow`` calls cost several times one log and two
     exps (benchmarks/RESULTS.md). ``log`` is XLA's (``jnp.log``) unless the caller passes another: the
-    batch loop passes ``_log.log_positive`` (within 2 ulp of it, and faster on the CPU).
+    batch loop passes ``_fast_log.log_positive`` (within 2 ulp of it, and faster on the CPU).
     """
     positive = x > 0
     return positive, log(jnp.where(positive, x, 1.0))

@@ -409,9 +409,21 @@ def _make_optimizer(method):
     return method
 
 
-def _solve_one(u0, fixed, data, tols, ref_u, ref_info, *, residuals, cfg: _Config):
-    """One start, under lax.while_loop. Returns (u, r, J, cost, accepted steps, residual evaluations, reason,
-    the parameters held at a bound).
+class StartOutcome(NamedTuple):
+    """Where one start of the fit loop ended (``_solve_one``), in the fit's unconstrained coordinates."""
+
+    u: jax.Array  #: the parameters (transformed: log, logit, ...)
+    residuals: jax.Array  #: r at u
+    jacobian: jax.Array  #: dr/du at u
+    cost: jax.Array  #: 0.5 r.r (NaN or inf where the residuals are not finite)
+    steps: jax.Array  #: accepted steps
+    nfev: jax.Array  #: residual (and Jacobian) evaluations
+    reason: jax.Array  #: why it stopped, a code of ``Stop`` (``REASONS`` in words)
+    held: jax.Array  #: which parameters it held at a bound of their transform
+
+
+def _solve_one(u0, fixed, data, tols, ref_u, ref_info, *, residuals, cfg: _Config) -> StartOutcome:
+    """One start, under lax.while_loop: a :class:`StartOutcome`.
 
     Each pass evaluates the residuals and Jacobian at the candidate point (the start on the first
     pass), accepts it if the cost did not rise, runs the convergence tests, and asks the optimiser
@@ -536,7 +548,8 @@ def _solve_one(u0, fixed, data, tols, ref_u, ref_info, *, residuals, cfg: _Confi
         )
 
     out = jax.lax.while_loop(cond, body, state0)
-    return out["u"], out["r"], out["jac"], out["cost"], out["steps"], out["nfev"], out["reason"], out["frozen"]
+    return StartOutcome(out["u"], out["r"], out["jac"], out["cost"], out["steps"], out["nfev"], out["reason"],
+                        out["frozen"])  # fmt: skip
 
 
 @eqx.filter_jit
@@ -849,14 +862,23 @@ def _prepare(init, data, transforms, fixed, starts, spread, seed, method, max_it
     return names, tfs, u0s, fixed, data, cfg
 
 
+#: The package's residual (and Jacobian) functions whose fit loops a program store keeps: their source
+#: is in the store's key, so they are named by their qualified names there.
+STORED_FUNCTIONS = ("wobblejax._fit_shoe.shoe_residuals", "wobblejax._fit_stances._residuals",
+                    "wobblejax._fit_stances._jacobian")  # fmt: skip
+
+
+def _qualified(fn) -> str:
+    return f"{getattr(fn, '__module__', '')}.{getattr(fn, '__qualname__', '')}"
+
+
 def _start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg):
-    """``_run_start``, or for the shoe fit's residuals with a named method (``fit-shoe``) the same
-    loop through the installed program store (``_program_hook``): one stored program per residual
-    function, settings and data shapes. The body and stance fits' data hold static grids and longer
-    programs, and a user's function or optax object is not in the store's key: they run
-    ``_run_start`` itself."""
-    module, qualname = getattr(residuals, "__module__", ""), getattr(residuals, "__qualname__", "")
-    ours = f"{module}.{qualname}" == "wobblejax._fit_shoe.shoe_residuals" and isinstance(cfg.method, str)
+    """``_run_start``, or for the package's residuals (``STORED_FUNCTIONS``: the shoe fit, the stance
+    fit) with a named method the same loop through the installed program store (``_program_hook``):
+    one stored program per residual function, settings and data shapes. A user's function or an optax
+    object is not in the store's key: it runs ``_run_start`` itself."""
+    ours = (_qualified(residuals) in STORED_FUNCTIONS and isinstance(cfg.method, str)
+            and (cfg.jacobian is None or _qualified(cfg.jacobian) in STORED_FUNCTIONS))  # fmt: skip
     store = store_for(data) if ours else None
     if store is None:
         return _run_start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg)
@@ -875,11 +897,12 @@ def _start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg):
         return program
 
     args = (u0, fixed, tuple(leaf for leaf, a in zip(leaves, arrays, strict=True) if a), tols, ref_u, ref_info)
-    return store("fit_start", build, args, residuals=f"{module}.{qualname}", cfg=cfg, data=str(tree),
+    named = cfg._replace(jacobian=None if cfg.jacobian is None else _qualified(cfg.jacobian))  # not its address
+    return store("fit_start", build, args, residuals=_qualified(residuals), cfg=named, data=str(tree),
                  statics=repr(statics))  # fmt: skip
 
 def _run_starts(residuals, u0s, fixed, data, cfg, tols, n_obs, progress):
-    """Run the starts one after another through the compiled loop; one row of outputs a start."""
+    """Run the starts one after another through the compiled loop; a :class:`StartOutcome` a start."""
     # Starts run one after another (the compiled loop does not depend on their number, and each
     # costs only its own iterations). A start that is still `abandon` times worse than the best so
     # far after `screen` steps is dropped, and one that comes within `merge` standard deviations
@@ -896,12 +919,13 @@ def _run_starts(residuals, u0s, fixed, data, cfg, tols, n_obs, progress):
         radius = merge if math.isfinite(best_cost) else 0.0
         n = -1 if n_obs is None else n_obs  # -1: every residual is an observation
         tols = jnp.asarray([ftol, xtol, gtol, abandon * best_cost, screen, radius, n, stol], jnp.float64)
-        out = [np.asarray(x) for x in _start(u0, fixed_values, data, tols, ref_u, ref_info, residuals, cfg)]
+        out = StartOutcome(*(np.asarray(x) for x in _start(u0, fixed_values, data, tols, ref_u, ref_info,
+                                                            residuals, cfg)))  # fmt: skip
         rows.append(out)
-        if np.isfinite(out[3]) and int(out[6]) in _CONVERGED_CODES and float(out[3]) < best_cost:
-            best_cost = float(out[3])
-            s2 = 2.0 * best_cost / max(int(out[1].size if n_obs is None else n_obs) - p, 1)
-            ref_u, ref_info = jnp.asarray(out[0]), jnp.asarray(out[2].T @ out[2] / max(s2, 1e-300))
+        if np.isfinite(out.cost) and int(out.reason) in _CONVERGED_CODES and float(out.cost) < best_cost:
+            best_cost = float(out.cost)
+            s2 = 2.0 * best_cost / max(int(out.residuals.size if n_obs is None else n_obs) - p, 1)
+            ref_u, ref_info = jnp.asarray(out.u), jnp.asarray(out.jacobian.T @ out.jacobian / max(s2, 1e-300))
     return rows
 
 

@@ -61,10 +61,9 @@ def shoe_residuals(params: dict[str, jax.Array], data: ShoeFitData) -> jax.Array
         v0 = data.v0
 
     def one(ts, v0k):
-        _, _, force, *_ = solve_pendulum(
+        return solve_pendulum(
             shoe, data.mass, v0k, data.area, ts, data.rtol, data.atol, adjoint=diffrax.ForwardMode(), event=False
-        )
-        return force
+        ).force
 
     model = jax.vmap(one)(data.ts, v0)
     return jnp.ravel(data.weight * (model - data.force))
@@ -120,7 +119,6 @@ class ShoeFit:
 
 
 def _as_curve(item, k):
-
     if isinstance(item, PendulumCurve):
         return item
     if isinstance(item, PendulumRun):

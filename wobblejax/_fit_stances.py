@@ -41,8 +41,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _fit
-from ._identify import check_structure
-from ._metrics import IMPACT_WINDOW
+from ._fit_body import check_structure
+from ._metrics import IMPACT_WINDOW, metrics
 from ._params import GRAVITY, Body, Shoe
 from ._simulate import DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, simulate, solve
 from .models import DEFAULT, Model, get_model
@@ -62,7 +62,7 @@ OUTSIDE_NOTE = ("the fall from the active peak to toe-off is outside the fit: th
 
 
 @dataclasses.dataclass(frozen=True)
-class _Grid:
+class StanceGrid:
     t1: float
     save_dt: float
     n_stances: int
@@ -80,7 +80,7 @@ def _stance_data(ts, fs, model: Model):
         T[k, len(t) :] = t[-1]
     t1 = float(np.ceil((T.max() + DT_RANGE[1]) / SAVE_DT + 2) * SAVE_DT)
     data = {"ts": jnp.asarray(T), "grf": jnp.asarray(F), "weight": jnp.asarray(W),
-            "grid": _Grid(t1=t1, save_dt=SAVE_DT, n_stances=n_k, model=model)}  # fmt: skip
+            "grid": StanceGrid(t1=t1, save_dt=SAVE_DT, n_stances=n_k, model=model)}  # fmt: skip
     return data, F, W
 
 
@@ -485,7 +485,6 @@ def _screen_impact_errors(stances, picks, peak, peak_t, dts) -> np.ndarray:
 def _impact_errors(stances, picks, body, shoe, area, states, dts, model: Model = DEFAULT) -> dict:
     """Measured vs model impact peak (N) and time (s since first contact), means over the stances;
     ``states`` are the stances' touchdown states (:func:`_touchdown`)."""
-    from ._metrics import metrics
 
     measured_f = stances.metric("impact_peak_N")[picks]
     measured_t = stances.metric("impact_time_s")[picks] + dts

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._io import fail_at, read_grf_csv
 from ._names import MIN_SAMPLES
 from ._params import GRAVITY
 
@@ -91,10 +92,6 @@ class ForcePlate:
         return int(self.lines[index]) if self.lines is not None else 0
 
 
-def _fail(path, line: int, message: str):
-    raise ValueError(f"{path}:{line}: {message}")
-
-
 def _cells(line: str, sep: str, decimal_comma: bool = False) -> list[str]:
     """The cells of one line: split at ``sep`` after trailing separators are dropped, quotes around a
     cell removed, a decimal comma read as a point."""
@@ -134,9 +131,9 @@ def _read_lines(path: Path) -> list[tuple[int, str]]:
     except IsADirectoryError:
         raise IsADirectoryError(f"{path}: is a directory, not a force-plate file") from None
     except UnicodeDecodeError:
-        _fail(path, 1, "not a text (UTF-8) file")
+        fail_at(path, 1, "not a text (UTF-8) file")
     if "\x00" in text:
-        _fail(path, text[: text.index("\x00")].count("\n") + 1, "holds NUL bytes: a binary file, not a text table")
+        fail_at(path, text[: text.index("\x00")].count("\n") + 1, "holds NUL bytes: a binary file, not a text table")
     return [(i + 1, line) for i, line in enumerate(text.splitlines())]
 
 
@@ -145,21 +142,21 @@ def _table(path: Path, lines, opensim: bool):
     if opensim:
         ends = [k for k, (_, s) in enumerate(lines) if s.strip().lower() == "endheader"]
         if not ends:
-            _fail(path, 1, "no 'endheader' line: an OpenSim .mot/.sto file starts with a header block ended by it")
+            fail_at(path, 1, "no 'endheader' line: an OpenSim .mot/.sto file starts with a header block ended by it")
         lines = lines[ends[0] + 1 :]
     body = [(n, s) for n, s in lines if s.strip() and not s.lstrip().startswith("#")]
     if not body:
-        _fail(path, lines[-1][0] if lines else 1, "empty file: expected a header line naming the columns")
+        fail_at(path, lines[-1][0] if lines else 1, "empty file: expected a header line naming the columns")
     header_line, header_text = body[0]
     split, _ = _split_rule(header_text) if not opensim else ((lambda s: s.split()), "whitespace")
     header = split(header_text)
     if all(_numeric(c) for c in header if c):
-        _fail(path, header_line, f"no header line naming the columns (got {header_text.strip()[:40]!r})")
+        fail_at(path, header_line, f"no header line naming the columns (got {header_text.strip()[:40]!r})")
     for k, name in enumerate(header):
         if not name:
-            _fail(path, header_line, f"column {k + 1} has no name")
+            fail_at(path, header_line, f"column {k + 1} has no name")
         if name in header[:k]:
-            _fail(path, header_line, f"column {name!r} given twice")
+            fail_at(path, header_line, f"column {name!r} given twice")
     return header, header_line, [(n, split(s)) for n, s in body[1:]]
 
 
@@ -175,14 +172,14 @@ def _column(path, header, header_line, rows, index: int) -> tuple[np.ndarray, np
     values, line_numbers = np.empty(len(rows)), np.empty(len(rows), int)
     for r, (n, cells) in enumerate(rows):
         if len(cells) != len(header):
-            _fail(path, n, f"expected {len(header)} cells, got {len(cells)}")
+            fail_at(path, n, f"expected {len(header)} cells, got {len(cells)}")
         cell = cells[index]
         try:
             value = float(cell)
         except ValueError:
-            _fail(path, n, f"{header[index]}: {cell!r} is not a number")
+            fail_at(path, n, f"{header[index]}: {cell!r} is not a number")
         if not math.isfinite(value):
-            _fail(path, n, f"{header[index]}: {cell!r} is not a finite number (NaN samples cannot be used)")
+            fail_at(path, n, f"{header[index]}: {cell!r} is not a finite number (NaN samples cannot be used)")
         values[r], line_numbers[r] = value, n
     return values, line_numbers
 
@@ -222,7 +219,7 @@ def read_force_plate(
         raise ValueError(f"unit must be N, kN or BW, got {unit!r}")
     suffix = path.suffix.lower()
     if suffix == ".c3d":
-        from ._c3d import read_grf_c3d
+        from ._c3d import read_grf_c3d  # ezc3d, an extra: only for a .c3d file
 
         t, f = read_grf_c3d(path, plate=plate)[:2]
         c3d_rate = 1.0 / float(t[1] - t[0])
@@ -232,7 +229,6 @@ def read_force_plate(
     first = next((s for _, s in lines if s.strip() and not s.lstrip().startswith("#")), "")
     own_csv = {"time_s", "time_ms", "force_N", "force_kN", "force_BW"}
     if suffix not in (".mot", ".sto") and "," in first and {c.strip() for c in first.split(",")} <= own_csv:
-        from ._io import read_grf_csv
 
         curve = read_grf_csv(path, body_mass=body_mass)
         steps = np.diff(curve.time)
@@ -243,9 +239,9 @@ def read_force_plate(
     if time is None:
         i_time = next((k for k, n in enumerate(header) if _time_unit(n)), None)
         if i_time is None:
-            _fail(path, header_line, f"no time column (columns: {', '.join(header)}); name it with time=")
+            fail_at(path, header_line, f"no time column (columns: {', '.join(header)}); name it with time=")
     elif time not in header:
-        _fail(path, header_line, f"no column {time!r} (columns: {', '.join(header)})")
+        fail_at(path, header_line, f"no column {time!r} (columns: {', '.join(header)})")
     else:
         i_time = header.index(time)
     if vertical is None:
@@ -253,23 +249,23 @@ def read_force_plate(
         if suffix in (".mot", ".sto"):
             candidates = [n for n in candidates if n.lower().endswith("_vy")] or candidates
         if len(candidates) != 1:
-            _fail(path, header_line, f"which column is the vertical force? give vertical= / --vertical "
+            fail_at(path, header_line, f"which column is the vertical force? give vertical= / --vertical "
                                      f"(columns: {', '.join(header)})")  # fmt: skip
         vertical = candidates[0]
     if vertical not in header:
-        _fail(path, header_line, f"no column {vertical!r} (columns: {', '.join(header)})")
+        fail_at(path, header_line, f"no column {vertical!r} (columns: {', '.join(header)})")
     i_force = header.index(vertical)
     if i_force == i_time:
-        _fail(path, header_line, f"{vertical!r} is the time column")
+        fail_at(path, header_line, f"{vertical!r} is the time column")
     if len(rows) < MIN_SAMPLES:
-        _fail(path, rows[-1][0] if rows else header_line, f"only {len(rows)} data rows; at least {MIN_SAMPLES}")
+        fail_at(path, rows[-1][0] if rows else header_line, f"only {len(rows)} data rows; at least {MIN_SAMPLES}")
     t, line_numbers = _column(path, header, header_line, rows, i_time)
     f, _ = _column(path, header, header_line, rows, i_force)
     steps = np.diff(t)
     name = header[i_time]
     if np.any(steps <= 0):
         k = int(np.flatnonzero(steps <= 0)[0]) + 1
-        _fail(path, int(line_numbers[k]), f"{name} does not increase ({t[k]:.10g} after {t[k - 1]:.10g})")
+        fail_at(path, int(line_numbers[k]), f"{name} does not increase ({t[k]:.10g} after {t[k - 1]:.10g})")
     kind = _time_unit(name) or "auto"
     # a column of whole numbers stepping mostly by 1 counts samples, whether or not one is missing
     counts = np.allclose(t, np.round(t)) and float(np.median(steps)) == 1.0
@@ -277,11 +273,11 @@ def read_force_plate(
         kind = "index"
     if kind == "index":
         if rate is None:
-            _fail(path, header_line, f"{name!r} counts samples (1, 2, 3 ...): give the sampling rate "
+            fail_at(path, header_line, f"{name!r} counts samples (1, 2, 3 ...): give the sampling rate "
                                      "(rate= / --rate HZ)")  # fmt: skip
         if not np.allclose(steps, steps[0], rtol=1e-9):
             k = int(np.flatnonzero(~np.isclose(steps, steps[0]))[0]) + 1
-            _fail(path, int(line_numbers[k]), f"{name} skips samples ({t[k]:.10g} after {t[k - 1]:.10g}): a row is "
+            fail_at(path, int(line_numbers[k]), f"{name} skips samples ({t[k]:.10g} after {t[k - 1]:.10g}): a row is "
                                               "missing; the trace must be complete")  # fmt: skip
         seconds, own = (t - t[0]) / (steps[0] * rate), rate
     else:
@@ -293,16 +289,16 @@ def read_force_plate(
         own = span_rate * (1e3 if kind == "ms" else 1.0)
         _check_rate(path, header_line, rate, own, name)
         if rate is None and own < MIN_RATE:
-            _fail(path, header_line, f"{name} steps by {1 / own:.4g} s ({own:.3g} Hz if in s), below any force "
+            fail_at(path, header_line, f"{name} steps by {1 / own:.4g} s ({own:.3g} Hz if in s), below any force "
                                      "plate's rate: if it is in ms, name it 'time_ms' or give the rate (--rate HZ)")
         irregular = np.abs(np.diff(seconds) * own - 1) > 0.5
         if irregular.any():
             k = int(np.flatnonzero(irregular)[0]) + 1
-            _fail(path, int(line_numbers[k]), f"{name} jumps from {t[k - 1]:.10g} to {t[k]:.10g} (the sampling "
+            fail_at(path, int(line_numbers[k]), f"{name} jumps from {t[k - 1]:.10g} to {t[k]:.10g} (the sampling "
                                               f"step is {1e3 / own:.4g} ms): a row is missing")  # fmt: skip
     if unit == "BW":
         if body_mass is None:
-            _fail(path, header_line, "forces in body weights: give the body mass (body_mass= / --mass KG)")
+            fail_at(path, header_line, "forces in body weights: give the body mass (body_mass= / --mass KG)")
         f = f * body_mass * GRAVITY
     else:
         f = f * _UNITS[unit]
@@ -311,15 +307,15 @@ def read_force_plate(
 
 def _check_rate(path, line, rate, own, column="time"):
     if rate is not None and abs(own - rate) > RATE_TOLERANCE * rate:
-        _fail(path, line, f"rate {rate:g} Hz does not match the {column} column ({own:.6g} Hz over the whole file)")
+        fail_at(path, line, f"rate {rate:g} Hz does not match the {column} column ({own:.6g} Hz over the whole file)")
 
 
 def _finish(path, t, f, rate, column, line_numbers, header_line=0) -> ForcePlate:
     t, f = np.asarray(t, float), np.asarray(f, float)
     big = float(f[np.argmax(np.abs(f))])
     if big < 0:
-        _fail(path, header_line, f"{column} is mostly negative (largest magnitude {big:.4g} N): the vertical "
+        fail_at(path, header_line, f"{column} is mostly negative (largest magnitude {big:.4g} N): the vertical "
                                  "ground reaction force on the body must be positive; negate the column")  # fmt: skip
     if big <= 0:
-        _fail(path, header_line, f"{column} is never positive: no stance")
+        fail_at(path, header_line, f"{column} is never positive: no stance")
     return ForcePlate(time=t, force=f, rate=float(rate), source=str(path), column=column, lines=line_numbers)

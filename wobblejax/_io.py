@@ -38,7 +38,8 @@ GRF_COLUMNS = {
 }
 
 
-def _fail(path, line: int, message: str):
+def fail_at(path, line: int, message: str):
+    """Raise the readers' one-line error: ``path:line: message`` (a ValueError)."""
     raise ValueError(f"{path}:{line}: {message}")
 
 
@@ -56,12 +57,12 @@ def _read_table(path, columns: dict, required: tuple[str, ...]):
     except IsADirectoryError:
         raise IsADirectoryError(f"{path}: is a directory, not a CSV file") from None
     except UnicodeDecodeError:
-        _fail(path, 1, "not a text (UTF-8) CSV file")
+        fail_at(path, 1, "not a text (UTF-8) CSV file")
     lines = [
         (i + 1, line) for i, line in enumerate(text.splitlines()) if line.strip() and not line.lstrip().startswith("#")
     ]
     if not lines:
-        _fail(path, 1, f"empty file: expected a header line naming the columns ({_expected(columns)})")
+        fail_at(path, 1, f"empty file: expected a header line naming the columns ({_expected(columns)})")
     header_line, header_text = lines[0]
     header = [cell.strip() for cell in next(csv.reader([header_text]))]
     _check_separator(path, header_line, header, lines[1:9])
@@ -69,46 +70,47 @@ def _read_table(path, columns: dict, required: tuple[str, ...]):
     for index, name in enumerate(header):
         quantity, sep, unit = name.partition("_")
         if not name:
-            _fail(path, header_line, f"column {index + 1} has no name")
+            fail_at(path, header_line, f"column {index + 1} has no name")
         if quantity not in columns:
             if _looks_numeric(name):
-                _fail(path, header_line, f"no header line: expected column names ({_expected(columns)}), got {name!r}")
-            _fail(path, header_line, f"unknown column {name!r} (expected {_expected(columns)})")
+                fail_at(path, header_line,
+                        f"no header line: expected column names ({_expected(columns)}), got {name!r}")  # fmt: skip
+            fail_at(path, header_line, f"unknown column {name!r} (expected {_expected(columns)})")
         if not sep or unit not in columns[quantity]:
             known = " or ".join(f"{quantity}_{u}" for u in columns[quantity])
-            _fail(path, header_line, f"unknown unit {unit or '(none)'!r} in column {name!r} (use {known})")
+            fail_at(path, header_line, f"unknown unit {unit or '(none)'!r} in column {name!r} (use {known})")
         if quantity in slots:
-            _fail(path, header_line, f"{quantity} given twice ({header[slots[quantity][0]]!r} and {name!r})")
+            fail_at(path, header_line, f"{quantity} given twice ({header[slots[quantity][0]]!r} and {name!r})")
         slots[quantity] = (index, unit)
     for quantity in required:
         if quantity not in slots:
             options = " or ".join(f"{quantity}_{u}" for u in columns[quantity])
-            _fail(path, header_line, f"missing column {options}")
+            fail_at(path, header_line, f"missing column {options}")
     rows = lines[1:]
     values = {q: np.empty(len(rows)) for q in slots}
     line_numbers = np.empty(len(rows), int)
     for r, (line_no, text_line) in enumerate(rows):
         cells = next(csv.reader([text_line]))
         if len(cells) != len(header):
-            _fail(path, line_no, f"expected {len(header)} cells, got {len(cells)}")
+            fail_at(path, line_no, f"expected {len(header)} cells, got {len(cells)}")
         for quantity, (index, _) in slots.items():
             cell = cells[index].strip()
             try:
                 value = float(cell)
             except ValueError:
-                _fail(path, line_no, f"{header[index]}: {cell!r} is not a number")
+                fail_at(path, line_no, f"{header[index]}: {cell!r} is not a number")
             if not math.isfinite(value):
-                _fail(path, line_no, f"{header[index]}: {cell!r} is not a finite number")
+                fail_at(path, line_no, f"{header[index]}: {cell!r} is not a finite number")
             values[quantity][r] = value
         line_numbers[r] = line_no
     if len(rows) < MIN_SAMPLES:
         last = rows[-1][0] if rows else header_line
-        _fail(path, last, f"only {len(rows)} data rows; a curve needs at least {MIN_SAMPLES}")
+        fail_at(path, last, f"only {len(rows)} data rows; a curve needs at least {MIN_SAMPLES}")
     t = values["time"]
     steps = np.diff(t)
     if np.any(steps <= 0):
         k = int(np.flatnonzero(steps <= 0)[0]) + 1
-        _fail(path, int(line_numbers[k]), f"time does not increase ({float(t[k])!r} after {float(t[k - 1])!r})")
+        fail_at(path, int(line_numbers[k]), f"time does not increase ({float(t[k])!r} after {float(t[k - 1])!r})")
     return path, {q: (values[q], unit) for q, (_, unit) in slots.items()}, header_line
 
 
@@ -126,7 +128,7 @@ def _check_separator(path, header_line: int, header: list[str], rows) -> None:
     decimal = ""
     if any("," in cell for _, row in rows for cell in row.split(sep)):
         decimal = " and decimal commas (use a point: 0.001)"
-    _fail(path, header_line, f"columns are separated by {_SEPARATORS[sep]}{decimal}; this reader needs a "
+    fail_at(path, header_line, f"columns are separated by {_SEPARATORS[sep]}{decimal}; this reader needs a "
                              "comma-separated file with decimal points (e.g. time_s,force_N)")  # fmt: skip
 
 
@@ -175,7 +177,7 @@ class PendulumCurve:
         From the velocity column if there is one, else estimated from deformation and force by
         momentum (see :func:`wobblejax._pendulum.impact_from_data`).
         """
-        from ._pendulum import impact_from_data
+        from ._pendulum import impact_from_data  # jax and diffrax: the readers import neither
 
         try:
             return impact_from_data(self.time, self.deformation, self.force, mass, self.velocity)
@@ -208,10 +210,10 @@ def _require_positive(path, header_line: int, cols: dict, quantity: str) -> None
     values, unit = cols[quantity]
     name = f"{quantity}_{unit}"
     if not np.any(values > 0):
-        _fail(path, header_line, f"{name} is never positive (into the ground): no contact to fit")
+        fail_at(path, header_line, f"{name} is never positive (into the ground): no contact to fit")
     negative, positive = int(np.sum(values < 0)), int(np.sum(values > 0))
     if negative > positive:
-        _fail(path, header_line, f"{name} is mostly negative ({negative} of {values.size} samples): force and "
+        fail_at(path, header_line, f"{name} is mostly negative ({negative} of {values.size} samples): force and "
                                  "deformation into the ground are positive here; flip the column's sign")  # fmt: skip
     if quantity == "deformation" and np.min(values) < -0.01 * np.max(values):
         import warnings
@@ -280,7 +282,7 @@ def read_grf_csv(path: str | os.PathLike, body_mass: float | None = None) -> Grf
     f_values, f_unit = cols["force"]
     if f_unit == "BW":
         if body_mass is None:
-            _fail(path, header_line, "force_BW is in body weights: give the body mass to convert it")
+            fail_at(path, header_line, "force_BW is in body weights: give the body mass to convert it")
         factor = body_mass * GRAVITY
     else:
         factor = GRF_COLUMNS["force"][f_unit]

@@ -266,7 +266,8 @@ def member_model(body, shoe: Shoe, v0, point: dict, model):
 
 
 def apply_grid(values: dict, grid_values: dict) -> None:
-    """Set a sweep grid's values into the member columns ({name: array}); mass ratios at constant segment totals (section 2)."""
+    """Set a sweep grid's values into the member columns ({name: array}); mass ratios at constant
+    segment totals (section 2)."""
     for name, val in grid_values.items():
         if name not in RATIOS:
             values[name] = val

@@ -42,6 +42,7 @@ a few mm to about a centimetre and of the order of 1 kN, as heel-impact tests re
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import diffrax
 import equinox as eqx
@@ -155,6 +156,19 @@ def invalid_inputs(shoe: Shoe, mass, v0, area) -> jax.Array:
     return bad
 
 
+class PendulumSolve(NamedTuple):
+    """What :func:`solve_pendulum` returns: the samples at ``ts`` and the impact's outcome."""
+
+    deformation: jax.Array  #: x (m) at ts, positive into the shoe
+    velocity: jax.Array  #: dx/dt (m/s) at ts
+    force: jax.Array  #: contact force (N) at ts; 0 after the mass has left
+    contact_time: jax.Array  #: s; NaN where the mass did not leave (or event=False)
+    separation_velocity: jax.Array  #: m/s at the moment the mass left; NaN where it did not
+    separated: jax.Array  #: whether the mass left within the window
+    status: jax.Array  #: a code of wobblejax.STATUS (0: success)
+    num_steps: jax.Array  #: accepted solver steps
+
+
 def solve_pendulum(
     shoe: Shoe,
     mass,
@@ -180,7 +194,8 @@ def solve_pendulum(
     solver tolerance) at half the cost, and what the fit uses (``contact_time`` is then NaN).
 
     Returns:
-        ``(x, v, force, contact_time, separation_velocity, separated, status, num_steps)``.
+        A :class:`PendulumSolve` (a named tuple: ``(x, v, force, contact_time, separation_velocity,
+        separated, status, num_steps)``).
     """
     ts = jnp.asarray(ts, jnp.float64)
     invalid = invalid_inputs(shoe, mass, v0, area)
@@ -225,7 +240,8 @@ def solve_pendulum(
     x, v, force = (jnp.where(bad, jnp.nan, arr) for arr in (x, v, force))
     contact_time = jnp.where(separated & ~bad, t_end, jnp.nan)
     separation_velocity = jnp.where(separated & ~bad, y_end[1], jnp.nan)
-    return x, v, force, contact_time, separation_velocity, separated, status, solution.stats["num_accepted_steps"]
+    return PendulumSolve(x, v, force, contact_time, separation_velocity, separated, status,
+                         solution.stats["num_accepted_steps"])  # fmt: skip
 
 
 @eqx.filter_jit

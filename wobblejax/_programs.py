@@ -62,8 +62,8 @@ _FORMAT = "wobblejax-executable-2"  # the layout of an entry (a new layout is a 
 def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | None:
     """Keep what is compiled across processes: JAX's persistent compilation cache in ``path`` (default
     ``$WOBBLEJAX_CACHE_DIR``, else ``~/.cache/wobblejax/jax``) and, in its ``programs/`` folder, whole
-    programs (``simulate``'s solve, ``metrics``, ``sensitivity``, the sweep's chunks, the shoe fit's
-    loop), so that a later process neither traces nor compiles them. The command line turns both on;
+    programs (``simulate``'s solve, ``metrics``, ``sensitivity``, the sweep's chunks, the shoe and
+    stance fits' loops), so that a later process neither traces nor compiles them. The command line turns both on;
     from the API they are off until this is called. Returns the folder, or None where it cannot be
     used (one warning; everything still runs, compiled in this process).
     ``WOBBLEJAX_PROGRAM_CACHE=0`` keeps JAX's cache and leaves the programs out."""

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import jax
 
+from . import __version__
 from ._atomic import check_report_folder, report_folder
 from ._plot.paper import save_figures
 from ._reproduce import T1, V0, Results, claims_table, family_table, results_discussion, run_experiments
@@ -62,8 +63,6 @@ def is_report_file(name: str) -> bool:
 
 
 def _version() -> str:
-    from . import __version__
-
     return __version__
 
 

@@ -10,7 +10,8 @@ import numpy as np
 
 from ._metrics import Metrics, metrics
 from ._names import RATIOS  # the mass-ratio sweeps hold each pair's sum constant (section 2)
-from ._params import GRAVITY, Body, Shoe
+from ._params import GRAVITY, Body, Shoe, replace
+from ._plot.grf import loading_end
 from ._simulate import Run, simulate
 
 T1 = 0.25  # s, "the first 250 ms after touchdown" (section 2)
@@ -109,7 +110,6 @@ def _member(param: str, value: float) -> tuple[Body, float]:
         return body, value
     if param in ("r_lm", "r_um"):
         return body.with_ratios(**{param: value}), V0
-    from ._params import replace
 
     return replace(body, **{param: value}), V0
 
@@ -153,7 +153,6 @@ def loading_stiffness(run: Run) -> tuple[tuple[float, float, float, float], ...]
     minimum to the active peak. Each is a least-squares line over the region's straight part (the
     longest stretch where dF/dx3 varies by at most ``STRAIGHT_FACTOR``), returned as
     (slope N/m, intercept N, x3 from m, x3 to m) per region."""
-    from ._plot.grf import loading_end
 
     m = metrics(run)
     ts, f, x3 = np.asarray(run.ts), np.asarray(run.grf), np.asarray(run.states[:, 2])

@@ -44,6 +44,7 @@ from ._simulate import (
     raise_on_failure,
     simulate,
 )
+from ._sweep import simulate_batch
 
 #: Metrics that can be differentiated (the flags are booleans).
 DIFFERENTIABLE = tuple(METRIC_KEYS)
@@ -329,7 +330,6 @@ def evaluate_batch(
     ``rtol`` ``BATCH_RTOL``; ``save_dt``, ``chunk`` (members per compiled call), ``max_steps`` as there);
     a member that fails (``throw=False`` semantics) gives NaN.
     """
-    from ._sweep import simulate_batch
 
     names = _check_metrics(names)
     samples = np.asarray(samples, dtype=np.float64)

@@ -34,7 +34,11 @@ from pathlib import Path
 
 import numpy as np
 
+from . import __version__, _dask
+from ._atomic import atomic_path, json_safe
 from ._names import BUILTIN_MODELS
+from ._plot import save_figure
+from ._plot.study import plot_study
 
 #: The models a study can name: the package's registered ones (``wobblejax.models.MODELS``), each fitted
 #: with its own default free parameters (``Model.free_default``).
@@ -85,7 +89,6 @@ def fingerprint(spec: Mapping) -> str:
 
 def task_spec(path, model: str, *, rate, vertical, mass, lowpass, settings: Mapping) -> dict:
     """The plain data of one task (see :func:`run_task`)."""
-    from . import __version__
 
     return {"file": str(Path(path).absolute()), "sha256": file_hash(path), "trial": Path(path).stem, "model": model,
             "rate_hz": rate, "vertical": vertical, "mass_kg": mass,
@@ -98,7 +101,6 @@ def run_task(spec: Mapping) -> dict:
     bad trial or a failing fit: the result's ``status`` is ``"failed"`` with its one-line ``error``.
 
     Returns the spec's fields with ``fingerprint``, ``status``, ``error`` and the scores."""
-    from . import _dask
 
     _dask.configure_worker()
     t0 = time.perf_counter()
@@ -115,6 +117,7 @@ def run_task(spec: Mapping) -> dict:
 def _score(spec: Mapping) -> dict:
     import wobblejax as wj
 
+    # The fits (jax, diffrax) only here: the command line's parser reads MODELS from this module.
     from ._compare import score_model, split
 
     if file_hash(spec["file"]) != spec["sha256"]:
@@ -199,7 +202,6 @@ def study(
     tasks = _plan(files, rate=rate, vertical=vertical, mass=mass, masses=masses, models=models, lowpass=lowpass,
                   settings=QUICK if quick else FULL)  # fmt: skip
     out = _check_out(out)
-    from . import _dask
 
     _dask.require()  # before anything is written: without the extra, one line naming it
     done = _current(out, tasks) if resume else {}
@@ -212,12 +214,10 @@ def study(
                 _write_json(out / TASKS / f"{name}.json", result)
                 results[name] = result
     rows = [_row(results[name]) for name in tasks]
-    from ._plot.study import plot_study
 
     _make(out)
     table, figure = out / TABLE, out / FIGURE
     _write_table(table, rows)
-    from ._plot import save_figure
 
     save_figure(plot_study(rows), figure)
     failed = sum(r["status"] != "ok" for r in rows)
@@ -326,9 +326,6 @@ def _current(out: Path, tasks: Mapping[str, dict]) -> dict[str, dict]:
 
 
 def _write_json(path: Path, result: Mapping) -> None:
-    from ._atomic import atomic_path
-    from ._commands._common import json_safe
-
     with atomic_path(path, fsync=True) as tmp:
         tmp.write_text(json.dumps(json_safe(dict(result)), indent=2, allow_nan=False))
 
@@ -340,8 +337,6 @@ def _row(result: Mapping) -> dict:
 def _write_table(path: Path, rows: Sequence[Mapping]) -> None:
     """One CSV row per trial and model (``COLUMNS``; empty where a score does not exist), atomically."""
     import csv
-
-    from ._atomic import atomic_path
 
     def cell(v):
         if v is None or (isinstance(v, float) and not math.isfinite(v)):

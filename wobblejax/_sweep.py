@@ -38,6 +38,8 @@ from ._names import (
     save_count,
 )
 from ._params import Body, Shoe, apply_grid
+from ._plot import save_figure
+from ._plot.sweep import plot_sweep
 from ._program_hook import store_for
 from ._progress import chunk_bar
 from ._results import FLAG_NAMES, Metrics
@@ -282,8 +284,6 @@ class SweepResult(BatchResult):
         of the second axis (others at their first value). ``kind="grf"``: a family of GRF curves
         like Fig. 3, re-simulated for up to ``max_curves`` values along the first axis.
         """
-        from ._plot import save_figure
-        from ._plot.sweep import plot_sweep
 
         fig = plot_sweep(self, kind=kind, metrics=metrics, max_curves=max_curves)
         if path is not None:

@@ -12,7 +12,7 @@ import math
 import sys
 
 from .._atomic import atomic_path as atomic_path  # for the subcommands
-from .._atomic import check_output_file, landing
+from .._atomic import check_output_file, json_safe, landing
 from .._names import BODY_FIELDS, BODY_UNITS, SHOE_FIELDS, SHOE_UNITS, check_field, check_range
 
 
@@ -206,19 +206,6 @@ def aligned_rows(rows) -> list[str]:
     widths = [max(len(c[i]) for c in cells) for i in range(3)]
     return [f"{label:{widths[0]}s}  {whole:>{widths[1]}s}{frac:{widths[2]}s}  {unit}".rstrip()
             for label, whole, frac, unit in cells]  # fmt: skip
-
-
-def json_safe(value):
-    """NaN and infinities as null, numpy scalars as Python numbers, recursively."""
-    if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    if hasattr(value, "item") and getattr(value, "ndim", 1) == 0:
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def print_json(obj) -> None:

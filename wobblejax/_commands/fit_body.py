@@ -171,7 +171,7 @@ def run_stances(args, free) -> int:
         print(f"{used}; R^2 {fit.r2:.4f} (per stance {fit.r2_per_stance.min():.4f} to "
               f"{fit.r2_per_stance.max():.4f}); RMSE {fit.rmse_N:.1f} N = {fit.rmse_BW:.3f} BW; "
               f"{fit.result.iterations} iterations, {fit.result.reason}")  # fmt: skip
-        from .._identify_report import bound_sentence
+        from .._identify import bound_sentence
 
         for n, side in getattr(fit, "at_bound", {}).items():
             print(bound_sentence(n, side, fit.values[n], fit.result.transforms[n]))
@@ -233,7 +233,7 @@ def run(args) -> int:
         raise UserError(f"--threshold must be >= 0 N, got {args.threshold:g}")
     body, shoe = model_from_args(args)
     ts, force = _read(args)
-    from .._identify import fit_body
+    from .._fit_body import fit_body
     from .._names import FIT_UNITS as UNITS
 
     with busy(args, "fitting (a first run also compiles)") as line:
@@ -263,7 +263,7 @@ def run(args) -> int:
         print(f"{n:10s} {fit.values[n]:12.5g} {interval:>27s}  {UNITS[n]}")
     print(f"RMS residual {fit.rmse:.3g} N over {fit.result.n_obs} samples; {fit.result.iterations} iterations, "
           f"{fit.result.reason}")  # fmt: skip
-    from .._identify_report import bound_sentence
+    from .._identify import bound_sentence
 
     for n, side in getattr(fit.result, "at_bound", {}).items():
         print(bound_sentence(n, side, fit.values[n], fit.result.transforms[n]))

@@ -42,7 +42,7 @@ def run(args) -> int:
     check_counts(args)
     model = model_option(args)
     which = parse_stances(args.stances)
-    from .._identify_report import identify
+    from .._identify import identify
 
     start = time.perf_counter()
 

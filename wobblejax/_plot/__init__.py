@@ -12,6 +12,8 @@ from __future__ import annotations
 import os
 import sys
 
+from .._atomic import atomic_path
+
 #: Resolution of every saved figure (dots per inch).
 DPI = 130
 
@@ -58,7 +60,6 @@ def save_figure(fig, path: str | os.PathLike, *, fsync: bool = False, close: boo
     """Write ``fig`` to ``path`` as a PNG, atomically (a killed run leaves no half-written file), and
     close it (``close=False`` keeps it open for a caller that returns it). ``fsync``: flush to disk
     before the file takes its name (sweeps, which resume)."""
-    from .._atomic import atomic_path
 
     try:
         with atomic_path(path, fsync=fsync) as tmp:

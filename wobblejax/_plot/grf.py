@@ -7,6 +7,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._names import BODY_UNITS, SHOE_UNITS
+from .._params import Body, Shoe
 from . import colormap, subplots
 
 if TYPE_CHECKING:  # the metrics and the solve are imported where a GRF is drawn (a sweep's figure needs neither)
@@ -35,7 +37,7 @@ def plot_grf(
     Returns the figure."""
     from matplotlib.lines import Line2D
 
-    from .._metrics import metrics
+    from .._metrics import metrics  # diffrax: a warm sweep's figure (no GRF curve) imports none
 
     fig = ax.figure if ax is not None else subplots(figsize=(7, 4.2), layout="constrained")[1].figure
     ax = ax or fig.axes[0]
@@ -83,7 +85,7 @@ def _mark(ax, m: Metrics, color) -> None:
 def loading_end(run: Run, m: Metrics | None = None) -> int:
     """Index of the last sample of the loading phase (Fig. 2b): the active peak, the GRF's maximum
     after the impact; without one, the lowest point of m3."""
-    from .._metrics import metrics
+    from .._metrics import metrics  # diffrax: a warm sweep's figure (no GRF curve) imports none
 
     m = metrics(run) if m is None else m
     ts = np.asarray(run.ts)
@@ -96,7 +98,7 @@ def plot_grf_displacement(run: Run, *, mass_index: int = 2, title: str = "", ax=
     """GRF (N) against the downward displacement (mm) of one mass (default m3, Fig. 2b), over the
     loading phase (touchdown to the active peak, :func:`loading_end`), peaks marked as in
     :func:`plot_grf`."""
-    from .._metrics import metrics
+    from .._metrics import metrics  # diffrax: a warm sweep's figure (no GRF curve) imports none
 
     fig = ax.figure if ax is not None else subplots(figsize=(6.4, 4.4), layout="constrained")[1].figure
     ax = ax or fig.axes[0]
@@ -125,8 +127,6 @@ def plot_grf_displacement(run: Run, *, mass_index: int = 2, title: str = "", ax=
 def describe_model(body, shoe) -> str:
     """``Table 1 body, hard shoe (Table 2)``, naming every field that differs from the tables, for a
     figure's title (e.g. ``Table 1 body with k1 = 7000 N/m, soft shoe (Table 2) with b = 1.4``)."""
-    from .._names import BODY_UNITS, SHOE_UNITS
-    from .._params import Body, Shoe
 
     def changed(obj, ref, units):
         out = [f"{n} = {float(getattr(obj, n)):.4g} {units[n]}".rstrip() for n in units

@@ -34,7 +34,7 @@ def plot_sweep(result, *, kind: str = "metrics", metrics=("impact_peak", "active
     model = (describe_model(result.body, result.shoe) if default else f"model {swept.name}, its defaults") + (
         "" if "v0" in names else f", v0 = {result.v0:g} m/s")
     if kind == "grf":
-        from .._simulate import simulate
+        from .._simulate import simulate  # diffrax: only for GRF curves (a warm --plot imports none)
 
         values = result.grid[first]
         pick = np.unique(np.linspace(0, len(values) - 1, min(max_curves, len(values))).round().astype(int))

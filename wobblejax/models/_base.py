@@ -171,7 +171,7 @@ class Model(abc.ABC):
     @abc.abstractmethod
     def vector_field(self, t, state: jax.Array, args, *, log: Log = jnp.log) -> jax.Array:
         """d(state)/dt at a state (n, ...) with ``args = (body, shoe, area)``; ``log``: the contact law's
-        logarithm (the batch passes its fast one, ``_log.log_positive``)."""
+        logarithm (the batch passes its fast one, ``_fast_log.log_positive``)."""
 
     def contact_point(self, state: jax.Array) -> tuple[jax.Array, jax.Array]:
         """(displacement (m), velocity (m/s)) of the contact point, from a state (n, ...)."""
