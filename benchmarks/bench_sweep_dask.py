@@ -44,6 +44,10 @@ def main() -> None:
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, env=_dask.worker_env(),
                       dashboard_address=None, silence_logs=logging.ERROR) as cluster:  # fmt: skip
         start_s = time.perf_counter() - t
+        from distributed import Client
+
+        with Client(cluster) as c:
+            _dask.pin_workers(c)  # as wj.sweep's own LocalCluster (WOBBLEJAX_PIN_WORKERS=0: not pinned)
         wj.sweep(wj.Body(), wj.Shoe.hard(), scheduler=cluster.scheduler_address, **kw)
         t = time.perf_counter()
         remote = wj.sweep(wj.Body(), wj.Shoe.hard(), scheduler=cluster.scheduler_address, **kw)

@@ -70,11 +70,41 @@ def reference(tmp_path_factory, dask_tmp):
 @pytest.fixture(scope="module")
 def cluster(dask_tmp):
     """A LocalCluster of 2 worker processes with the workers' settings of ``wj.study``."""
-    from distributed import LocalCluster
+    from distributed import Client, LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, env=_dask.worker_env(),
                       dashboard_address=None, silence_logs=logging.ERROR) as c:  # fmt: skip
+        with Client(c) as client:
+            _dask.pin_workers(client)  # as wj.study pins its own
         yield c
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="pinning needs Linux's sched_setaffinity")
+def test_local_workers_are_pinned_to_disjoint_cores_every_thread(cluster):
+    from distributed import Client
+
+    def affinities():  # defined here: pickled by value, as the workers cannot import the tests
+        import os
+
+        return [sorted(os.sched_getaffinity(int(t))) for t in os.listdir("/proc/self/task")]
+
+    with Client(cluster) as client:
+        per_worker = list(client.run(affinities).values())
+    cores = [set().union(*map(set, threads)) for threads in per_worker]
+    assert all(len({tuple(t) for t in threads}) == 1 for threads in per_worker), per_worker  # every thread alike
+    if len(os.sched_getaffinity(0)) >= 2:
+        assert not cores[0] & cores[1] and all(cores), cores
+
+
+def test_worker_cores_shares_the_cores_equally_and_pins_nothing_it_cannot(monkeypatch):
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2, 3}, raising=False)
+    monkeypatch.setattr(os, "sched_setaffinity", lambda pid, cores: None, raising=False)
+    assert _dask.worker_cores(2) == [[0, 1], [2, 3]]
+    assert _dask.worker_cores(3) == [[0], [1], [2]]
+    assert _dask.worker_cores(1) is None and _dask.worker_cores(5) is None
+    monkeypatch.setenv("WOBBLEJAX_PIN_WORKERS", "0")
+    assert _dask.worker_cores(2) is None
 
 
 # ------------------------------------------------------------------ fast: input, records, bookkeeping

@@ -86,7 +86,41 @@ def client(*, workers: int | None = None, scheduler: str | None = None):
         raise ValueError(f"workers must be at least 1, got {workers}")
     with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, env=worker_env(), dashboard_address=None,
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as c:  # fmt: skip
+        pin_workers(c)
         yield c
+
+
+def worker_cores(n_workers: int) -> list[list[int]] | None:
+    """Each of ``n_workers`` local workers' share of this process's cores (equal, disjoint), or None where
+    they are not pinned: one worker (it has them all), more workers than cores, a platform without
+    ``sched_setaffinity``, or ``WOBBLEJAX_PIN_WORKERS=0``."""
+    if not hasattr(os, "sched_setaffinity") or os.environ.get("WOBBLEJAX_PIN_WORKERS", "1") in ("0", "no", "false"):
+        return None
+    cores = sorted(os.sched_getaffinity(0))
+    share = len(cores) // n_workers
+    if n_workers < 2 or share < 1:
+        return None
+    return [cores[k * share:(k + 1) * share] for k in range(n_workers)]
+
+
+def pin_workers(c) -> None:
+    """Pin each worker process of a LocalCluster to its share of the cores (``worker_cores``), before its
+    first task. XLA's CPU runtime spreads one program over every core it may use (a batch ran on 1.8 of 2
+    cores alone, 1.4x one core), so two unpinned workers fought over both cores: two pinned workers did
+    1.4x the work of two unpinned ones (benchmarks/RESULTS.md, "Two processes against one")."""
+    addresses = sorted(c.scheduler_info()["workers"])
+    shares = worker_cores(len(addresses))
+    if shares is None:
+        return
+    for address, cores in zip(addresses, shares, strict=True):
+        c.run(pin_process, cores, workers=[address])
+
+
+def pin_process(cores) -> None:
+    """Confine every thread of this process (and so the threads it starts later) to ``cores``."""
+    for tid in os.listdir("/proc/self/task"):
+        with contextlib.suppress(OSError):
+            os.sched_setaffinity(int(tid), cores)
 
 
 def map_tasks(client, fn: Callable, specs: Mapping[str, dict], *, progress: bool = True,
