@@ -77,6 +77,7 @@ def test_the_stance_fits_block_jacobian_equals_forward_mode_over_every_parameter
     np.testing.assert_allclose(jac / scale, expected / scale, rtol=0, atol=1e-12)
     assert np.all(np.asarray(jac)[: n, 4] == 0) and np.all(np.asarray(jac)[n:, 3] == 0)  # v0_2 off stance 1, v0_1 off 2
 
+
 def test_cli_fit_body_stances_bad_input(tmp_path, capsys):
     path = str(wj.example_trial())
     plot = tmp_path / "f.png"

@@ -901,6 +901,7 @@ def _start(u0, fixed, data, tols, ref_u, ref_info, residuals, cfg):
     return store("fit_start", build, args, residuals=_qualified(residuals), cfg=named, data=str(tree),
                  statics=repr(statics))  # fmt: skip
 
+
 def _run_starts(residuals, u0s, fixed, data, cfg, tols, n_obs, progress):
     """Run the starts one after another through the compiled loop; a :class:`StartOutcome` a start."""
     # Starts run one after another (the compiled loop does not depend on their number, and each

@@ -147,6 +147,7 @@ def _stored_jacobian_forward(store, inputs, names, t1, save_dt, max_steps):
     values, d_body, d_shoe, d_v0, status = store("jacobian_forward", build, args, **settings)
     return values, *unchecked({**d_body, **d_shoe}), d_v0, status  # derivatives: no range check
 
+
 def _solve_messages(max_steps: int) -> dict[int, str]:
     return {1: "invalid input: a parameter or v0 is out of range",
             2: f"maximum number of solver steps reached (max_steps={max_steps})"}  # fmt: skip

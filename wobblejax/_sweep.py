@@ -172,6 +172,7 @@ def _batch_chunk(mesh, t1: float, rows: int, members: dict, area, rtol, atol, ma
     return store("batch", build, (members, area, rtol, atol, max_steps), wait=False, t1=float(t1), rows=int(rows),
                  mesh=(mesh.axis_names, mesh.devices.shape, devices), **key)  # fmt: skip
 
+
 def _finish_chunk(tree: dict, members: dict[str, np.ndarray], settings: BatchSettings, mesh, rows: int,
                   model: Model = DEFAULT) -> dict:  # fmt: skip
     """The numpy outputs of a launched chunk, with the members that outgrew the step limit or the

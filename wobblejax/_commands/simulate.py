@@ -124,6 +124,7 @@ def _as_run(out: dict, body, shoe, area: float = 2.0):
     fields = ("ts", "states", "grf", "status", "num_steps", "fine_ts", "fine_states")
     return Run(body=body, shoe=shoe, area=jnp.asarray(area), **{n: jnp.asarray(out[n]) for n in fields})
 
+
 def run(args) -> int:
     if check_model_option(args) != DEFAULT_NAME:
         model = model_option(args)
