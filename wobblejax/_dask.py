@@ -105,9 +105,8 @@ def worker_cores(n_workers: int) -> list[list[int]] | None:
 
 def pin_workers(c) -> None:
     """Pin each worker process of a LocalCluster to its share of the cores (``worker_cores``), before its
-    first task. XLA's CPU runtime spreads one program over every core it may use (a batch ran on 1.8 of 2
-    cores alone, 1.4x one core), so two unpinned workers fought over both cores: two pinned workers did
-    1.4x the work of two unpinned ones (benchmarks/RESULTS.md, "Two processes against one")."""
+    first task. XLA's CPU runtime spreads one program over every core it may use, so unpinned workers
+    fight over all of them (measured: benchmarks/RESULTS.md, "Two processes against one")."""
     addresses = sorted(c.scheduler_info()["workers"])
     shares = worker_cores(len(addresses))
     if shares is None:
