@@ -4,7 +4,16 @@ from __future__ import annotations
 
 import csv
 
-from .._names import METRIC_KEYS
+from .. import _programs  # no jax at import
+from .._names import (
+    BODY_FIELDS,
+    DEFAULT_ATOL,
+    DEFAULT_MAX_STEPS,
+    DEFAULT_RTOL,
+    DEFAULT_SAVE_DT,
+    METRIC_KEYS,
+    SHOE_FIELDS,
+)
 from ._common import (
     UserError,
     add_model_arguments,
@@ -73,9 +82,7 @@ def simulate_with_metrics(body, shoe, *, v0: float, t1: float, area: float = 2.0
 
     import numpy as np
 
-    from .. import _programs
-    from .._names import BODY_FIELDS, DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_RTOL, DEFAULT_SAVE_DT, SHOE_FIELDS
-    from .._params import Body, Shoe
+    from .._params import Body, Shoe  # jax: not at the command line's start-up
 
     settings = dict(t1=float(t1), save_dt=DEFAULT_SAVE_DT, max_steps=DEFAULT_MAX_STEPS)
 
