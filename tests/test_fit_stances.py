@@ -55,11 +55,11 @@ def test_the_stance_fits_block_jacobian_equals_forward_mode_over_every_parameter
     found = wj.stances(_trace())
     ts, fs = found.windows(found.select(), 0.03)
     n = max(len(t) for t in ts)
-    grid = _fit_stances.StanceGrid(t1=0.05, save_dt=_fit_stances.SAVE_DT, n_stances=len(ts))
+    grid = _fit_stances.StanceGrid(save_dt=_fit_stances.SAVE_DT, n_stances=len(ts))
     data = {"ts": jnp.asarray(np.array([np.pad(t, (0, n - len(t)), mode="edge") for t in ts])),
             "grf": jnp.asarray(np.array([np.pad(f, (0, n - len(f))) for f in fs])),
             "weight": jnp.asarray(np.array([np.pad(np.ones(len(t)), (0, n - len(t))) for t in ts])),
-            "grid": grid}  # fmt: skip
+            "t1": jnp.asarray(0.05), "grid": grid}  # fmt: skip
     params = {k: jnp.asarray(float(v)) for k, v in {**ref.TABLE1, **ref.HARD, "area": 2.0}.items()}
     params.update({"v0_1": jnp.asarray(0.9), "v0_2": jnp.asarray(1.2), "dt_1": jnp.asarray(0.001),
                    "dt_2": jnp.asarray(0.003)})  # fmt: skip

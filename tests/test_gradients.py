@@ -175,7 +175,7 @@ def test_gradient_is_finite_and_right_at_contact_onset(v0):
         return wj.simulate(body, shoe, v0=v0, t1=t1, save_dt=save_dt, **TIGHT).grf[:2]
 
     body, shoe = wj.Body(), wj.Shoe.hard()
-    jac = jax.jacrev(early_grf, argnums=(0, 1, 2))(body, shoe, jnp.asarray(v0))
+    jac = jax.jit(jax.jacrev(early_grf, argnums=(0, 1, 2)))(body, shoe, jnp.asarray(v0))  # one program
     leaves = jax.tree_util.tree_leaves(jac)
     assert all(np.all(np.isfinite(x)) for x in leaves)
     assert all(float(x[0]) == 0.0 for x in leaves), "at touchdown the force, and its derivative, is 0"

@@ -121,7 +121,7 @@ def test_the_gradient_of_the_one_mass_impact_peak_matches_scipy_finite_differenc
     def peak(m, v0):
         return wj.metrics(wj.simulate(Mass(m), wj.Shoe(**SHOE), v0=v0, t1=0.05, model=ONE)).impact_peak
 
-    d_m, d_v0 = jax.grad(peak, argnums=(0, 1))(M, V0)
+    d_m, d_v0 = jax.jit(jax.grad(peak, argnums=(0, 1)))(M, V0)  # jitted: one program (eager: many)
     h = 1e-4
     fd_m = (_peak(M * (1 + h))[0] - _peak(M * (1 - h))[0]) / (2 * h * M)
     fd_v0 = (_peak(v0=V0 * (1 + h))[0] - _peak(v0=V0 * (1 - h))[0]) / (2 * h * V0)

@@ -110,6 +110,19 @@ def test_worker_cores_shares_the_cores_equally_and_pins_nothing_it_cannot(monkey
 # ------------------------------------------------------------------ fast: input, records, bookkeeping
 
 
+def test_workers_cache_is_keyed_by_cpu_kind_whether_or_not_the_folder_was_given(monkeypatch, tmp_path):
+    """A LocalCluster's workers are given the keyed folder; a worker started by hand with
+    ``WOBBLEJAX_CACHE_DIR`` set keys it too (it used the folder unkeyed, apart from the LocalCluster's)."""
+    key = f"cpu-{_dask.cpu_key()}"
+    monkeypatch.setattr(_dask, "cache_dir", lambda: tmp_path)
+    assert _dask.worker_cache_dir() == tmp_path / key
+    assert _dask.worker_env()["WOBBLEJAX_CACHE_DIR"] == str(tmp_path / key)
+    monkeypatch.setattr(_dask, "cache_dir", lambda: tmp_path / key)
+    assert _dask.worker_cache_dir() == tmp_path / key
+    monkeypatch.setattr(_dask, "cache_dir", lambda: None)
+    assert _dask.worker_cache_dir() is None and "WOBBLEJAX_CACHE_DIR" not in _dask.worker_env()
+
+
 def test_unknown_model_is_one_line_exit_2_and_nothing_written(tmp_path, capsys):
     out = tmp_path / "study"
     code = main(["study", str(TRIAL), "--rate", "300", "--vertical", "Fy", "--mass", "69", "--models", "liu_nigg_2000",

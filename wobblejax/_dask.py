@@ -16,6 +16,7 @@ import os
 import platform
 import sys
 from collections.abc import Callable, Iterator, Mapping
+from pathlib import Path
 
 from ._config import cache_dir, cache_enabled, enable_jax_cache
 
@@ -41,10 +42,20 @@ def worker_env() -> dict[str, str]:
     equinox's checks as NaN (as ``import wobblejax`` sets), the compilation cache of this CPU kind."""
     env = {"XLA_FLAGS": WORKER_XLA_FLAGS, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
            "JAX_ENABLE_X64": "1", "EQX_ON_ERROR": "nan", "MPLBACKEND": "Agg"}  # fmt: skip
-    where = cache_dir()
+    where = worker_cache_dir()
     if where is not None:
-        env["WOBBLEJAX_CACHE_DIR"] = str(where / f"cpu-{cpu_key()}")
+        env["WOBBLEJAX_CACHE_DIR"] = str(where)
     return env
+
+
+def worker_cache_dir() -> Path | None:
+    """The compilation cache of this CPU kind: ``cpu-<cpu_key()>`` in the cache folder (``cache_dir``),
+    or that folder itself where it is already one (a LocalCluster's workers are given it)."""
+    where = cache_dir()
+    if where is None:
+        return None
+    key = f"cpu-{cpu_key()}"
+    return where if where.name == key else where / key
 
 
 def configure_worker() -> None:
@@ -55,8 +66,9 @@ def configure_worker() -> None:
     if "jax" not in sys.modules:
         for name, value in worker_env().items():
             os.environ.setdefault(name, value)
-    if not cache_enabled() and os.environ.get("WOBBLEJAX_CACHE_DIR"):
-        enable_jax_cache(os.environ["WOBBLEJAX_CACHE_DIR"])
+    where = worker_cache_dir()  # keyed by CPU kind also where a worker started by hand has the variable set
+    if not cache_enabled() and where is not None:
+        enable_jax_cache(where)
 
 
 def require() -> None:

@@ -61,27 +61,41 @@ OUTSIDE_NOTE = ("the fall from the active peak to toe-off is outside the fit: th
                 "push-off and cannot take off (section 2)")  # fmt: skip
 
 
+#: Size classes of the fit's compiled programs, so that trials of other lengths reuse them (a study
+#: compiles a model's fit once, not once a trial): the stances' samples are padded to a power of two (at
+#: least ``MIN_SAMPLES_CLASS``), and the screen's solves end at a multiple of ``SCREEN_T1_CLASS`` (s). The
+#: fit's own solves end at the data's exact ``t1``, an input of the program, not a constant of it.
+MIN_SAMPLES_CLASS = 64
+SCREEN_T1_CLASS = 0.025
+
+
 @dataclasses.dataclass(frozen=True)
 class StanceGrid:
-    t1: float
     save_dt: float
     n_stances: int
     model: Model = DEFAULT
 
 
 def _stance_data(ts, fs, model: Model):
-    """The fit's data of stances with samples ``ts`` (s) and forces ``fs`` (N): padded to one length
-    (padding weighs 0), the solve's end t1 (s) past the last sample and the largest offset; returns
-    ``(data, F, W)``, F and W the padded forces and weights as numpy arrays."""
+    """The fit's data of stances with samples ``ts`` (s) and forces ``fs`` (N): padded to one length, a
+    power of two (``MIN_SAMPLES_CLASS``; padding weighs 0), and ``t1``, the solves' end (s) past the last
+    sample and the largest offset; returns ``(data, F, W)``, F and W the padded forces and weights as
+    numpy arrays."""
     n_k, n_max = len(ts), max(len(t) for t in ts)
-    T, F, W = np.zeros((n_k, n_max)), np.zeros((n_k, n_max)), np.zeros((n_k, n_max))
+    n_pad = max(MIN_SAMPLES_CLASS, 1 << (n_max - 1).bit_length())
+    T, F, W = np.zeros((n_k, n_pad)), np.zeros((n_k, n_pad)), np.zeros((n_k, n_pad))
     for k, (t, f) in enumerate(zip(ts, fs)):
         T[k, : len(t)], F[k, : len(t)], W[k, : len(t)] = t, f, 1.0
         T[k, len(t) :] = t[-1]
     t1 = float(np.ceil((T.max() + DT_RANGE[1]) / SAVE_DT + 2) * SAVE_DT)
-    data = {"ts": jnp.asarray(T), "grf": jnp.asarray(F), "weight": jnp.asarray(W),
-            "grid": StanceGrid(t1=t1, save_dt=SAVE_DT, n_stances=n_k, model=model)}  # fmt: skip
+    data = {"ts": jnp.asarray(T), "grf": jnp.asarray(F), "weight": jnp.asarray(W), "t1": jnp.asarray(t1),
+            "grid": StanceGrid(save_dt=SAVE_DT, n_stances=n_k, model=model)}  # fmt: skip
     return data, F, W
+
+
+def _screen_t1(data) -> float:
+    """The screen's end (s): the data's ``t1`` rounded up to its size class (``SCREEN_T1_CLASS``)."""
+    return float(np.ceil(float(data["t1"]) / SCREEN_T1_CLASS - 1e-9) * SCREEN_T1_CLASS)
 
 
 def _fittable(model: Model) -> tuple[str, ...]:
@@ -119,7 +133,7 @@ def _model(params, data):
     """Model GRF (N) of every stance at its samples, (K, N) (``_stance_grf`` of each)."""
     grid = data["grid"]
     v0, dt = _per_stance(params, grid.n_stances)
-    return jax.vmap(lambda v0k, dtk, ts: _stance_grf(params, v0k, dtk, ts, grid.t1, grid.model))(v0, dt, data["ts"])
+    return jax.vmap(lambda v0k, dtk, ts: _stance_grf(params, v0k, dtk, ts, data["t1"], grid.model))(v0, dt, data["ts"])
 
 
 def _residuals(params, data):
@@ -139,7 +153,7 @@ def _jacobian(params, data, names):
 
     def one(v0k, dtk, ts, grf, weight):
         def residual(values, v0k, dtk):
-            return weight * (_stance_grf({**params, **dict(zip(shared, values))}, v0k, dtk, ts, grid.t1, grid.model)
+            return weight * (_stance_grf({**params, **dict(zip(shared, values))}, v0k, dtk, ts, data["t1"], grid.model)
                              - grf)  # fmt: skip
 
         values = jnp.stack([params[n] for n in shared]) if shared else jnp.zeros(0)
@@ -323,7 +337,7 @@ def _screen(base, free, data, n, seed, spread, v0_guess, chunk=256):
         idx = np.minimum(np.arange(start, start + size), n - 1)  # the last chunk padded: one compile
         part = {k: jnp.asarray(v[idx]) for k, v in values.items()}
         take = min(size, n - start)
-        chunk = _screen_chunk(part, arrays, offsets, t1=data["grid"].t1, model=data["grid"].model)
+        chunk = _screen_chunk(part, arrays, offsets, t1=_screen_t1(data), model=data["grid"].model)
         parts.append([np.asarray(out)[:take] for out in chunk])
     sse, dts, peak, peak_t = (np.concatenate(column) for column in zip(*parts))
     total = sse.sum(axis=1)

@@ -16,9 +16,11 @@ import numpy as np
 from ._base import Model, Parameter
 
 
-def _outside(p: Parameter, x) -> jax.Array:
+def _outside(p: Parameter, x, xp=jnp) -> jax.Array:
+    """True where ``x`` is outside ``p``'s range; ``xp`` the array module (numpy for a concrete value, so
+    that a record built inside ``jax.jit`` from concrete defaults checks them without tracing)."""
     below = (x <= p.low) if p.low_open else (x < p.low)
-    return ~jnp.isfinite(x) | below | (x > p.high)
+    return ~xp.isfinite(x) | below | (x > p.high)
 
 
 class Record:
@@ -37,7 +39,7 @@ class Record:
             raise ValueError(f"unknown field {unknown[0]!r} of {type(self).__name__} (fields: {', '.join(names)})")
         for p in self.PARAMETERS:
             x = jnp.asarray(values.get(p.name, p.default), jnp.float64)
-            if not isinstance(x, jax.core.Tracer) and np.any(np.asarray(_outside(p, x))):
+            if not isinstance(x, jax.core.Tracer) and np.any(_outside(p, np.asarray(x), np)):
                 side = "> " if p.low_open else ">= "
                 raise ValueError(
                     f"{p.name} must be finite, {side}{p.low:g} and <= {p.high:g} {p.unit}, got {np.asarray(x)}"
