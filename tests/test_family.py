@@ -141,7 +141,7 @@ def test_the_gradient_of_the_peak_force_matches_a_central_difference(name):
         return wj.metrics(wj.simulate(body, model.default_shoe(), v0=V0, t1=0.3, model=name)).active_peak
 
     x0 = float(values[field])
-    grad = float(jax.jit(jax.grad(peak))(x0))  # jitted: one program each (eager grad compiles ~20, 1.6x longer)
+    grad = float(jax.jit(jax.grad(peak))(x0))  # jitted: one program (eager jax.grad compiles many)
     h = 1e-4 * x0
     peak = jax.jit(peak)  # the model's record checks its concrete defaults inside jit too
     fd = (float(peak(x0 + h)) - float(peak(x0 - h))) / (2 * h)
